@@ -35,6 +35,9 @@ target_compile_options(autorig_warnings INTERFACE
 add_library(autorig::warnings ALIAS autorig_warnings)
 
 add_subdirectory(core)
+add_subdirectory(proto)
+add_subdirectory(server)
+add_subdirectory(worker)
 add_subdirectory(client)
 if(AUTORIG_BUILD_BENCH)
   add_subdirectory(bench)

@@ -1,0 +1,1 @@
+# rig-server: gRPC services, admission, batching, the SQLite job store, artifacts, metrics.

@@ -1,0 +1,1 @@
+# rig-worker: the MPI Communicator, lease client, predict and train runners.
