@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <span>
 #include <string>
+#include <vector>
 
 namespace autorig::train {
 
@@ -22,6 +23,8 @@ class Communicator {
   virtual void broadcast(std::span<float> data, int root) = 0;
   // Root's string to every rank (sizes may differ before the call).
   virtual void broadcast(std::string& bytes, int root) = 0;
+  // Every rank's string, in rank order, at root; an empty vector on the other ranks.
+  virtual std::vector<std::string> gather(const std::string& bytes, int root) = 0;
   virtual void barrier() = 0;
 };
 
@@ -34,6 +37,7 @@ class SingleProcessCommunicator final : public Communicator {
   void allreduce_sum(std::span<double>) override {}
   void broadcast(std::span<float>, int) override {}
   void broadcast(std::string&, int) override {}
+  std::vector<std::string> gather(const std::string& bytes, int) override { return {bytes}; }
   void barrier() override {}
 };
 

@@ -1,0 +1,2 @@
+target_sources(autorig_core PRIVATE
+  predict/rigger.cpp)

@@ -1,0 +1,1 @@
+autorig_test(predict_test unit predict/rigger_test.cpp)
