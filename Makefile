@@ -1,11 +1,13 @@
 # The two set-up commands of the README, and a few conveniences.
 #   make demo   install dependencies, build (release), run the main job on the embedded default
-#   make test   install dependencies, build (dev: optimized, asserts on), run the test suites
+#   make test   install dependencies, build (dev: optimized, asserts on), run the test suites,
+#               then every libFuzzer target for FUZZ_SECONDS (clang build in build/fuzz)
 TEST_PRESET ?= dev
 RUN_PRESET ?= release
 TEST_LABELS ?= unit|gradcheck|parity|data
+FUZZ_SECONDS ?= 15
 
-.PHONY: deps demo test build-test build-release fixtures bench clean
+.PHONY: deps demo test fuzz build-test build-release fixtures bench clean
 
 deps:
 	bash deploy/install-deps.sh
@@ -20,6 +22,11 @@ build-release: deps
 
 test: build-test
 	ctest --preset $(TEST_PRESET) -L "$(TEST_LABELS)" -j2
+	FUZZ_SECONDS=$(FUZZ_SECONDS) bash tests/fuzz/run.sh
+
+# Only the libFuzzer targets (clang, ASan + UBSan), e.g. `make fuzz FUZZ_SECONDS=300`.
+fuzz: deps
+	FUZZ_SECONDS=$(FUZZ_SECONDS) bash tests/fuzz/run.sh
 
 demo: build-release
 	./build/$(RUN_PRESET)/client/rigctl demo --out out/demo

@@ -2,7 +2,7 @@
 # Installs every Debian 12 package that autorig's build, tests and demo need.
 # Idempotent: packages already present are skipped, and apt is not touched at all
 # when nothing is missing.  `--oracle` adds the PyTorch reference (tests/reference,
-# bench), which CI does not need; `--fuzz` adds clang and libFuzzer (tests/fuzz/run.sh).
+# bench), which CI does not need.
 set -euo pipefail
 
 packages=(
@@ -15,12 +15,12 @@ packages=(
   libtinygltf-dev nlohmann-json3-dev libstb-dev
   libmeshoptimizer-dev libdraco-dev libassimp-dev
   libsqlite3-dev zlib1g-dev
+  clang libclang-rt-14-dev  # libFuzzer targets, run by `make test` (tests/fuzz/run.sh)
 )
 for arg in "$@"; do
   case "$arg" in
     --oracle) packages+=(python3-torch python3-numpy) ;;
-    --fuzz) packages+=(clang libclang-rt-14-dev) ;;  # libFuzzer for tests/fuzz/run.sh
-    *) echo "install-deps: unknown option $arg (known: --oracle --fuzz)" >&2; exit 2 ;;
+    *) echo "install-deps: unknown option $arg (known: --oracle)" >&2; exit 2 ;;
   esac
 done
 

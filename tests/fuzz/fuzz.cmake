@@ -19,7 +19,7 @@ if(AUTORIG_FUZZ)
   target_link_libraries(autorig_fuzz_parsers
     PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json absl::status absl::statusor
     PRIVATE ZLIB::ZLIB TinyGLTF::TinyGLTF meshoptimizer::meshoptimizer draco::draco assimp::assimp autorig::warnings)
-  foreach(target fuzz_gltf fuzz_npz fuzz_npy)
+  foreach(target fuzz_gltf fuzz_npz fuzz_npy fuzz_obj)
     add_executable(${target} fuzz/${target}.cpp)
     target_link_libraries(${target} PRIVATE autorig_fuzz_parsers autorig::warnings)
     target_compile_options(${target} PRIVATE -fsanitize=fuzzer)

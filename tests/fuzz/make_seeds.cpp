@@ -63,6 +63,11 @@ int main(int argc, char** argv) {
   write(out / "gltf" / "quad_meshopt.glb", meshopt_quad().glb());
   quad.j["extensions"] = nlohmann::json::parse(R"({"VRM": {"humanoid": {"humanBones": [{"bone": "hips", "node": 0}]}}})");
   write(out / "gltf" / "quad_vrm.glb", quad.glb());
+  // OBJ: every face syntax the reader accepts, negative indices, a polygon, comments.
+  write(out / "obj" / "quad.obj",
+        "# quad\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0 1.0\nvt 0 0\nvn 0 0 1\n"
+        "f 1 2 3\nf 1/1 3/1 4/1\nf 1//1 2//1 4//1\nf 1/1/1 2/1/1 3/1/1 4/1/1\nf -4 -3 -2\n"
+        "g part\nusemtl m\nl 1 2\n");
 
   int members = 0;
   for (const auto& e : fs::directory_iterator(fixtures / "npz")) {
@@ -77,6 +82,6 @@ int main(int argc, char** argv) {
       if (auto m = zip->extract(k, 1 << 20); m.ok())
         write(out / "npy" / (e.path().stem().string() + "_" + zip->members()[k].name), *m), ++members;
   }
-  std::printf("seeds: 4 gltf, %d npy in %s\n", members, out.c_str());
+  std::printf("seeds: 4 gltf, 1 obj, %d npy in %s\n", members, out.c_str());
   return 0;
 }

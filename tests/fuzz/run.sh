@@ -16,7 +16,7 @@ build="$root/build/fuzz"
 seconds=${FUZZ_SECONDS:-20}
 jobs=${FUZZ_BUILD_JOBS:-2}
 targets=("$@")
-((${#targets[@]})) || targets=(fuzz_gltf fuzz_npz fuzz_npy)
+((${#targets[@]})) || targets=(fuzz_gltf fuzz_npz fuzz_npy fuzz_obj)
 
 sanitize="-fsanitize=address,undefined -fno-sanitize-recover=undefined"
 cmake -S "$root" -B "$build" -G Ninja \
@@ -36,8 +36,8 @@ if [[ -d "$data" ]]; then  # real files too, when the shared data is beside the 
   find "$data/valid" -name '*.glb' 2>/dev/null | sort | head -n 2 | xargs -r cp -t "$seeds/gltf/"
 fi
 
-declare -A seed_dir=([fuzz_gltf]=gltf [fuzz_npz]=npz [fuzz_npy]=npy)
-declare -A max_len=([fuzz_gltf]=131072 [fuzz_npz]=16384 [fuzz_npy]=4096)
+declare -A seed_dir=([fuzz_gltf]=gltf [fuzz_npz]=npz [fuzz_npy]=npy [fuzz_obj]=obj)
+declare -A max_len=([fuzz_gltf]=131072 [fuzz_npz]=16384 [fuzz_npy]=4096 [fuzz_obj]=8192)
 mkdir -p "$build/artifacts"
 status=0
 for t in "${targets[@]}"; do
