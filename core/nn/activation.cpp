@@ -1,6 +1,28 @@
 #include "core/nn/activation.h"
 
+#include "core/nn/shape_checks.h"
+
 namespace autorig::nn {
+namespace {
+
+// dx = y > 0 ? dy : slope · dy, with Eigen's packets: Eigen 3.4 does not vectorize
+// select(), and this one loop was a fifth of a ptcnn training step.  dx may alias dy.
+template <class T>
+void gate_by_sign(const T* y, const T* dy, T* dx, Index n, T slope) {
+  namespace ei = Eigen::internal;
+  using P = typename ei::packet_traits<T>::type;
+  constexpr Index kWidth = ei::unpacket_traits<P>::size;
+  const P zero = ei::pset1<P>(T(0)), k = ei::pset1<P>(slope);
+  Index i = 0;
+  for (; i + kWidth <= n; i += kWidth) {
+    const P g = ei::ploadu<P>(dy + i);
+    const P positive = ei::pcmp_lt(zero, ei::ploadu<P>(y + i));
+    ei::pstoreu(dx + i, slope == T(0) ? ei::pand(positive, g) : ei::pselect(positive, g, ei::pmul(k, g)));
+  }
+  for (; i < n; ++i) dx[i] = y[i] > T(0) ? dy[i] : slope == T(0) ? T(0) : slope * dy[i];
+}
+
+}  // namespace
 
 template <class T>
 void activation_forward(Activation act, const Mat<T>& x, Mat<T>& y) {
@@ -12,7 +34,7 @@ void activation_forward(Activation act, const Mat<T>& x, Mat<T>& y) {
       y = x.cwiseMax(T(0));
       break;
     case Activation::kLeakyReLU:
-      y = (x.array() > T(0)).select(x, T(kLeakySlope) * x);
+      y = x.cwiseMax(T(kLeakySlope) * x);  // = x > 0 ? x : slope·x for 0 < slope < 1
       break;
   }
 }
@@ -24,10 +46,13 @@ void activation_backward(Activation act, const Mat<T>& y, const Mat<T>& dy, Mat<
       if (&dy != &dx) dx = dy;
       break;
     case Activation::kReLU:
-      dx = (y.array() > T(0)).select(dy, T(0));
-      break;
     case Activation::kLeakyReLU:
-      dx = (y.array() > T(0)).select(dy, T(kLeakySlope) * dy);
+      if (y.rows() != dy.rows() || y.cols() != dy.cols())
+        throw std::invalid_argument("activation_backward: y " + dims(y.rows(), y.cols()) +
+                                    " vs dy " + dims(dy.rows(), dy.cols()));
+      dx.resize(dy.rows(), dy.cols());
+      gate_by_sign(y.data(), dy.data(), dx.data(), dy.size(),
+                   act == Activation::kReLU ? T(0) : T(kLeakySlope));
       break;
   }
 }
@@ -42,8 +67,8 @@ void shift_activation_inplace(Activation act, const Vec<T>& shift, Mat<T>& y) {
       y = (y.colwise() + shift).cwiseMax(T(0));
       break;
     case Activation::kLeakyReLU:
-      y = ((y.colwise() + shift).array() > T(0))
-              .select(y.colwise() + shift, T(kLeakySlope) * (y.colwise() + shift));
+      y.colwise() += shift;
+      y = y.cwiseMax(T(kLeakySlope) * y);
       break;
   }
 }

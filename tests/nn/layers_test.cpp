@@ -110,6 +110,43 @@ TEST(Activation, ReluAndLeakyRelu) {
   EXPECT_EQ(y.minCoeff(), 0);
 }
 
+// The backward runs on SIMD packets with a scalar tail: check every lane and the tail
+// against the definition, out of place and in place, in float and double.
+template <class T>
+void check_activation_backward(Index rows, Index cols) {
+  using MT = Mat<T>;
+  Rng rng(rows * 31 + cols);
+  MT x(rows, cols), dy(rows, cols);
+  for (Index i = 0; i < x.size(); ++i) {
+    x.data()[i] = i % 7 == 0 ? T(0) : static_cast<T>(rng.normal());
+    dy.data()[i] = static_cast<T>(rng.normal());
+  }
+  for (Activation act : {Activation::kReLU, Activation::kLeakyReLU}) {
+    MT y, dx;
+    activation_forward<T>(act, x, y);
+    activation_backward<T>(act, y, dy, dx);
+    MT in_place = dy;
+    activation_backward<T>(act, y, in_place, in_place);
+    const T slope = act == Activation::kReLU ? T(0) : T(kLeakySlope);
+    for (Index i = 0; i < x.size(); ++i) {
+      const T xi = x.data()[i];
+      ASSERT_EQ(y.data()[i], xi > 0 ? xi : slope * xi) << i;
+      const T expected = xi > 0 ? dy.data()[i] : slope * dy.data()[i];
+      ASSERT_EQ(dx.data()[i], expected) << "element " << i << " of " << x.size();
+      ASSERT_EQ(in_place.data()[i], expected) << i;
+    }
+  }
+  MT wrong(rows + 1, cols), out;
+  EXPECT_THROW(activation_backward<T>(Activation::kReLU, wrong, dy, out), std::invalid_argument);
+}
+
+TEST(Activation, BackwardMatchesTheDefinitionOnEveryLane) {
+  for (Index cols : {1, 3, 16, 37}) {
+    check_activation_backward<float>(5, cols);
+    check_activation_backward<double>(3, cols);
+  }
+}
+
 TEST(Dropout, SeededInTrainingIdentityInInference) {
   Rng rng_a(5), rng_b(5);
   Dropout<double> a(0.5, &rng_a), b(0.5, &rng_b);
