@@ -37,17 +37,28 @@ void knn(const Eigen::Ref<const Mat<T>>& xyz, const Eigen::Ref<const Mat<T>>& ce
                                 " points");
   out.resize(static_cast<std::size_t>(s * k));
   SearchScratch<T> local;
-  IndexVec& order = (scratch ? *scratch : local).order;
-  Vec<T>& d = (scratch ? *scratch : local).dist;
-  order.resize(static_cast<std::size_t>(n));
-  d.resize(n);
+  SearchScratch<T>& work = scratch ? *scratch : local;
+  IndexVec& order = work.order;
+  Vec<T>& d = work.dist;
+  Vec<T>& kth = work.kth;
+  order.resize(static_cast<std::size_t>(k));
+  const auto closer = [&d](Index a, Index b) { return d(a) < d(b) || (d(a) == d(b) && a < b); };
   for (Index c = 0; c < s; ++c) {
     d = (xyz.colwise() - centres.col(c)).colwise().squaredNorm().transpose();
-    std::iota(order.begin(), order.end(), Index{0});
-    const auto closer = [&d](Index a, Index b) { return d(a) < d(b) || (d(a) == d(b) && a < b); };
-    std::nth_element(order.begin(), order.begin() + (k - 1), order.end(), closer);
-    std::sort(order.begin(), order.begin() + k, closer);
-    std::copy(order.begin(), order.begin() + k, out.begin() + c * k);
+    // The k-th smallest distance t by selection on the values themselves (much cheaper
+    // than an indirect selection on indices), then every point closer than t and the
+    // lowest-indexed ones at exactly t: the same k points, in the same order, as sorting
+    // all N by (distance, index).
+    kth = d;
+    std::nth_element(kth.data(), kth.data() + (k - 1), kth.data() + n);
+    const T t = kth(k - 1);
+    Index below = 0;
+    for (Index i = 0; i < n; ++i) below += d(i) < t;
+    Index taken = 0, ties = k - below;
+    for (Index i = 0; i < n && taken < k; ++i)
+      if (d(i) < t || (d(i) == t && ties-- > 0)) order[static_cast<std::size_t>(taken++)] = i;
+    std::sort(order.begin(), order.end(), closer);
+    std::copy(order.begin(), order.end(), out.begin() + c * k);
   }
 }
 

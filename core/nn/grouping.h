@@ -10,6 +10,7 @@ namespace autorig::nn {
 template <class T>
 struct SearchScratch {
   Vec<T> dist;     // N
+  Vec<T> kth;      // N: a copy of dist for selecting the k-th smallest
   IndexVec order;  // N
 };
 

@@ -8,6 +8,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <numeric>
+
 namespace autorig::nn {
 namespace {
 
@@ -184,6 +187,27 @@ TEST(Knn, AscendingWithTiesByIndex) {
   IndexVec idx;
   knn<double>(xyz, centre, 3, idx);
   EXPECT_EQ(idx, (IndexVec{0, 3, 1}));  // 2 and −2 tie at distance 4: lower index first
+}
+
+TEST(Knn, SameAsSortingEveryPointByDistanceThenIndex) {
+  // Coordinates on a coarse grid, so many distances tie; the reused scratch as in
+  // SampleAndGroup.
+  Rng rng(9);
+  Mat<float> xyz(3, 300), centres(3, 40);
+  for (Index i = 0; i < xyz.size(); ++i) xyz.data()[i] = static_cast<float>(rng.below(5));
+  for (Index i = 0; i < centres.size(); ++i) centres.data()[i] = static_cast<float>(rng.below(5));
+  SearchScratch<float> scratch;
+  for (Index k : {1, 7, 32, 300}) {
+    IndexVec got;
+    knn<float>(xyz, centres, k, got, &scratch);
+    for (Index c = 0; c < centres.cols(); ++c) {
+      IndexVec all(300);
+      std::iota(all.begin(), all.end(), Index{0});
+      const auto dist = [&](Index i) { return (xyz.col(i) - centres.col(c)).squaredNorm(); };
+      std::stable_sort(all.begin(), all.end(), [&](Index a, Index b) { return dist(a) < dist(b); });
+      ASSERT_TRUE(std::equal(all.begin(), all.begin() + k, got.begin() + c * k)) << "k " << k << " centre " << c;
+    }
+  }
 }
 
 TEST(SampleAndGroup, FeaturesAreNeighbourMinusCentreThenCentre) {
