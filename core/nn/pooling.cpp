@@ -26,22 +26,40 @@ const Mat<T>& MaxPoolGroups<T>::forward(const Mat<T>& x, Index group_size, Mode 
 
 template <class T>
 void MaxPoolGroups<T>::track_argmax(const Mat<T>& x) {
+  namespace ei = Eigen::internal;
+  using P = typename ei::packet_traits<T>::type;
+  constexpr Index kWidth = ei::unpacket_traits<P>::size;
   const Index c = x.rows(), g = x.cols() / n_;
   y_.resize(c, g);
   argmax_.resize(c, g);
+  // A column-by-column sweep (contiguous) with, per row, the running max and the offset k
+  // of the column that holds it, k kept as a T in a packet (exact: groups are far smaller
+  // than 2^24).  A strict > keeps the first index on ties, and NaN never wins.
   for (Index gi = 0; gi < g; ++gi) {
-    // Column-by-column sweep keeps memory access contiguous; ties keep the first index.
-    const Index base = gi * n_;
-    y_.col(gi) = x.col(base);
-    argmax_.col(gi).setConstant(base);
-    for (Index k = 1; k < n_; ++k) {
-      const auto col = x.col(base + k);
-      for (Index r = 0; r < c; ++r) {
-        if (col(r) > y_(r, gi)) {
-          y_(r, gi) = col(r);
-          argmax_(r, gi) = base + k;
-        }
+    const T* first = x.data() + gi * n_ * c;
+    T* best = y_.data() + gi * c;
+    Index* arg = argmax_.data() + gi * c;
+    Index r = 0;
+    for (; r + kWidth <= c; r += kWidth) {
+      P max = ei::ploadu<P>(first + r), at = ei::pset1<P>(T(0));
+      for (Index k = 1; k < n_; ++k) {
+        const P v = ei::ploadu<P>(first + k * c + r);
+        const P greater = ei::pcmp_lt(max, v);
+        max = ei::pselect(greater, v, max);
+        at = ei::pselect(greater, ei::pset1<P>(static_cast<T>(k)), at);
       }
+      ei::pstoreu(best + r, max);
+      alignas(64) T lanes[kWidth];
+      ei::pstore(lanes, at);
+      for (Index l = 0; l < kWidth; ++l) arg[r + l] = gi * n_ + static_cast<Index>(lanes[l]);
+    }
+    for (; r < c; ++r) {
+      T max = first[r];
+      Index at = 0;
+      for (Index k = 1; k < n_; ++k)
+        if (first[k * c + r] > max) max = first[k * c + r], at = k;
+      best[r] = max;
+      arg[r] = gi * n_ + at;
     }
   }
   have_argmax_ = true;

@@ -86,6 +86,33 @@ TEST(Softmax, ColumnsAndRowsSumToOne) {
   EXPECT_NEAR(rows(0, 0), 1 / (1 + std::exp(3.0)), 1e-12);
 }
 
+template <class T>
+void check_max_pool_routing(Index rows, Index group, Index groups) {
+  Rng rng(static_cast<std::uint64_t>(rows * 100 + group));
+  Mat<T> x(rows, group * groups), dy(rows, groups);
+  for (Index i = 0; i < x.size(); ++i) x.data()[i] = static_cast<T>(rng.below(4));  // many ties
+  for (Index i = 0; i < dy.size(); ++i) dy.data()[i] = static_cast<T>(rng.normal());
+  MaxPoolGroups<T> pool;
+  const Mat<T> y = pool.forward(x, group, Mode::kTrain);
+  const Mat<T> dx = pool.backward(dy);
+  for (Index gi = 0; gi < groups; ++gi)
+    for (Index r = 0; r < rows; ++r) {
+      Index first = gi * group;
+      for (Index k = gi * group; k < (gi + 1) * group; ++k)
+        if (x(r, k) > x(r, first)) first = k;
+      ASSERT_EQ(y(r, gi), x(r, first));
+      for (Index k = gi * group; k < (gi + 1) * group; ++k)
+        ASSERT_EQ(dx(r, k), k == first ? dy(r, gi) : T(0)) << "row " << r << " column " << k;
+    }
+}
+
+TEST(MaxPoolGroups, RoutesToTheFirstMaximumOnEveryLane) {
+  for (Index rows : {1, 16, 37}) {
+    check_max_pool_routing<float>(rows, 5, 3);
+    check_max_pool_routing<double>(rows, 32, 2);
+  }
+}
+
 TEST(MaxPoolGroups, RoutesGradientToTheFirstMaximum) {
   M x(1, 6);
   x << 1, 5, 5, 2, 0, 3;
