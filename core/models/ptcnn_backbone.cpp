@@ -8,7 +8,8 @@ using nn::Activation;
 
 template <class T>
 PtcnnBackbone<T>::PtcnnBackbone(nn::ParamStore<T>& store, const ModelConfig& c)
-    : local2_(c.local2),
+    : store_(&store),
+      local2_(c.local2),
       conv1_(store, "backbone.conv1", "backbone.bn1", 3, c.stem, false, Activation::kReLU),
       conv2_(store, "backbone.conv2", "backbone.bn2", c.stem, c.stem, false, Activation::kReLU),
       group1_(c.npoint1, c.nsample),
@@ -22,9 +23,9 @@ PtcnnBackbone<T>::PtcnnBackbone(nn::ParamStore<T>& store, const ModelConfig& c)
 template <class T>
 const Mat<T>& PtcnnBackbone<T>::forward(const Mat<T>& points, Index batch, Mode mode) {
   const Mat<T>& f0 = conv2_.forward(conv1_.forward(points, mode), mode);
-  group1_.sample(points, batch);
+  group1_.sample(points, batch, store_->pool());
   const Mat<T>& feature0 = local0_.forward(f0, group1_, mode);
-  group2_.sample(group1_.new_xyz(), batch);
+  group2_.sample(group1_.new_xyz(), batch, store_->pool());
   const Mat<T>& feature1 = local1_.forward(feature0, group2_, mode);
   const Mat<T>& pt = pt_last_.forward(feature1, group2_.new_xyz(), batch, mode);
   nn::concat_rows<T>({&pt, &feature1}, cat_);

@@ -28,6 +28,7 @@ class PtcnnBackbone {
   Index sampled_points() const { return group2_.npoint(); }
 
  private:
+  nn::ParamStore<T>* store_;  // for its thread pool
   Index local2_;
   nn::ConvBnAct<T> conv1_, conv2_;
   nn::SampleAndGroup<T> group1_, group2_;

@@ -1,5 +1,7 @@
 #include "core/nn/grouping.h"
 
+#include "core/nn/thread_pool.h"
+
 #include <algorithm>
 #include <limits>
 #include <numeric>
@@ -7,6 +9,18 @@
 #include <string>
 
 namespace autorig::nn {
+
+namespace {
+
+// dist(i) = ‖xyz_i − c‖² over a cloud stored by coordinate (N × 3), summed as Eigen's
+// squaredNorm does ((dx² + dy²) + dz²), so the values are the same bits.
+template <class T>
+auto squared_distances(const Eigen::Matrix<T, Eigen::Dynamic, 3>& soa, const T* c) {
+  return ((soa.col(0).array() - c[0]).square() + (soa.col(1).array() - c[1]).square()) +
+         (soa.col(2).array() - c[2]).square();
+}
+
+}  // namespace
 
 template <class T>
 void farthest_point_sample(const Eigen::Ref<const Mat<T>>& xyz, Index count, IndexVec& out,
@@ -17,13 +31,15 @@ void farthest_point_sample(const Eigen::Ref<const Mat<T>>& xyz, Index count, Ind
                                 " of " + std::to_string(n) + " points");
   out.resize(static_cast<std::size_t>(count));
   SearchScratch<T> local;
-  Vec<T>& dist = (scratch ? *scratch : local).dist;
+  SearchScratch<T>& work = scratch ? *scratch : local;
+  Vec<T>& dist = work.dist;
+  work.soa = xyz.transpose();
   dist.setConstant(n, std::numeric_limits<T>::infinity());
   Index farthest = start;
   for (Index i = 0; i < count; ++i) {
     out[static_cast<std::size_t>(i)] = farthest;
-    const auto c = xyz.col(farthest);
-    dist = dist.cwiseMin((xyz.colwise() - c).colwise().squaredNorm().transpose());
+    const Eigen::Matrix<T, 3, 1> c = xyz.col(farthest);
+    dist = dist.array().min(squared_distances(work.soa, c.data()));
     dist.maxCoeff(&farthest);  // Eigen returns the first maximum
   }
 }
@@ -42,9 +58,11 @@ void knn(const Eigen::Ref<const Mat<T>>& xyz, const Eigen::Ref<const Mat<T>>& ce
   Vec<T>& d = work.dist;
   Vec<T>& kth = work.kth;
   order.resize(static_cast<std::size_t>(k));
+  work.soa = xyz.transpose();
   const auto closer = [&d](Index a, Index b) { return d(a) < d(b) || (d(a) == d(b) && a < b); };
   for (Index c = 0; c < s; ++c) {
-    d = (xyz.colwise() - centres.col(c)).colwise().squaredNorm().transpose();
+    const Eigen::Matrix<T, 3, 1> centre = centres.col(c);
+    d = squared_distances(work.soa, centre.data());
     // The k-th smallest distance t by selection on the values themselves (much cheaper
     // than an indirect selection on indices), then every point closer than t and the
     // lowest-indexed ones at exactly t: the same k points, in the same order, as sorting
@@ -63,7 +81,7 @@ void knn(const Eigen::Ref<const Mat<T>>& xyz, const Eigen::Ref<const Mat<T>>& ce
 }
 
 template <class T>
-void SampleAndGroup<T>::sample(const Mat<T>& xyz, Index batch) {
+void SampleAndGroup<T>::sample(const Mat<T>& xyz, Index batch, ThreadPool* pool) {
   if (batch <= 0 || xyz.rows() != 3 || xyz.cols() % batch != 0)
     throw std::invalid_argument("sample_and_group: inconsistent shapes");
   const Index n = xyz.cols() / batch, s = npoint_, k = nsample_;
@@ -71,18 +89,27 @@ void SampleAndGroup<T>::sample(const Mat<T>& xyz, Index batch) {
   centre_.resize(static_cast<std::size_t>(batch * s));
   neighbour_.resize(static_cast<std::size_t>(batch * s * k));
   new_xyz_.resize(3, batch * s);
-  for (Index b = 0; b < batch; ++b) {
-    const auto cloud = xyz.middleCols(b * n, n);
-    farthest_point_sample<T>(cloud, s, picks_, 0, &search_);
-    for (Index i = 0; i < s; ++i) {
-      const Index col = b * n + picks_[static_cast<std::size_t>(i)];
-      centre_[static_cast<std::size_t>(b * s + i)] = col;
-      new_xyz_.col(b * s + i) = xyz.col(col);
+  const int threads = pool ? static_cast<int>(std::min<Index>(pool->threads(), batch)) : 1;
+  if (search_.size() < static_cast<std::size_t>(threads)) search_.resize(static_cast<std::size_t>(threads));
+  // Task t searches samples t, t + threads, …: each writes only its samples' slices.
+  auto search = [&](int task) {
+    SearchScratch<T>& work = search_[static_cast<std::size_t>(task)];
+    IndexVec& picks = work.picks;
+    for (Index b = task; b < batch; b += threads) {
+      const auto cloud = xyz.middleCols(b * n, n);
+      farthest_point_sample<T>(cloud, s, picks, 0, &work);
+      for (Index i = 0; i < s; ++i) {
+        const Index col = b * n + picks[static_cast<std::size_t>(i)];
+        centre_[static_cast<std::size_t>(b * s + i)] = col;
+        new_xyz_.col(b * s + i) = xyz.col(col);
+      }
+      knn<T>(cloud, new_xyz_.middleCols(b * s, s), k, picks, &work);
+      for (Index i = 0; i < s * k; ++i)
+        neighbour_[static_cast<std::size_t>(b * s * k + i)] = b * n + picks[static_cast<std::size_t>(i)];
     }
-    knn<T>(cloud, new_xyz_.middleCols(b * s, s), k, picks_, &search_);
-    for (Index i = 0; i < s * k; ++i)
-      neighbour_[static_cast<std::size_t>(b * s * k + i)] = b * n + picks_[static_cast<std::size_t>(i)];
-  }
+  };
+  if (threads > 1) pool->run(threads, [&](int task) { search(task); });
+  else search(0);
 }
 
 template <class T>

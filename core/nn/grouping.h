@@ -3,7 +3,11 @@
 
 #include "core/nn/tensor.h"
 
+#include <vector>
+
 namespace autorig::nn {
+
+class ThreadPool;
 
 // Working memory of the searches below, kept by the caller between calls so that a
 // steady-state forward pass allocates nothing.
@@ -12,6 +16,8 @@ struct SearchScratch {
   Vec<T> dist;     // N
   Vec<T> kth;      // N: a copy of dist for selecting the k-th smallest
   IndexVec order;  // N
+  Eigen::Matrix<T, Eigen::Dynamic, 3> soa;  // N × 3: the cloud by coordinate, for SIMD distances
+  IndexVec picks;  // SampleAndGroup: one sample's FPS picks / neighbours
 };
 
 // Farthest point sampling of one sample's cloud xyz (3 × N): S indices into [0, N),
@@ -41,7 +47,8 @@ class SampleAndGroup {
   const Mat<T>& backward(const Mat<T>& dgrouped);
 
   // Only the sampling and the neighbour search (FusedLocalOp consumes the indices).
-  void sample(const Mat<T>& xyz, Index batch);
+  // The samples of the batch are independent: with a pool they are searched in parallel.
+  void sample(const Mat<T>& xyz, Index batch, ThreadPool* pool = nullptr);
   const IndexVec& centres() const { return centre_; }        // B·S input columns
   const IndexVec& neighbours() const { return neighbour_; }  // B·S·K input columns
 
@@ -54,8 +61,7 @@ class SampleAndGroup {
   Index in_cols_ = 0;
   IndexVec centre_;     // B·S: column of each centre in the input
   IndexVec neighbour_;  // B·S·K: column of each group member in the input
-  IndexVec picks_;
-  SearchScratch<T> search_;
+  std::vector<SearchScratch<T>> search_;  // one per pool thread
   Mat<T> new_xyz_, grouped_, dfeats_;
 };
 

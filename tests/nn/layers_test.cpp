@@ -1,5 +1,6 @@
 // Semantics of the core/nn building blocks on hand-computed cases.
 #include "core/nn/activation.h"
+#include "core/nn/thread_pool.h"
 #include "core/nn/batchnorm.h"
 #include "core/nn/grouping.h"
 #include "core/nn/param_store.h"
@@ -27,8 +28,9 @@ TEST(ParamStore, OneContiguousBufferWithNamedViews) {
   store.value(b)(2, 0) = 5.f;
   EXPECT_EQ(store.values()[6 + 2], 5.f);  // b starts after a's 6 values
   EXPECT_EQ(store.value(a).sum(), 6.f);
-  ASSERT_NE(store.find_param("b.bias"), nullptr);
-  EXPECT_EQ(store.find_param("b.bias")->offset, 6);
+  const auto* bias = store.find_param("b.bias");
+  ASSERT_TRUE(bias != nullptr);
+  EXPECT_EQ(bias->offset, 6);
   EXPECT_EQ(store.find_param("missing"), nullptr);
 }
 
@@ -234,6 +236,21 @@ TEST(Knn, SameAsSortingEveryPointByDistanceThenIndex) {
       std::stable_sort(all.begin(), all.end(), [&](Index a, Index b) { return dist(a) < dist(b); });
       ASSERT_TRUE(std::equal(all.begin(), all.begin() + k, got.begin() + c * k)) << "k " << k << " centre " << c;
     }
+  }
+}
+
+TEST(SampleAndGroup, ThePoolSearchesTheSamplesInParallelWithTheSameResult) {
+  Rng rng(4);
+  Mat<float> xyz(3, 3 * 200);  // batch 3 on 2 threads: one thread takes two samples
+  for (Index i = 0; i < xyz.size(); ++i) xyz.data()[i] = static_cast<float>(rng.uniform(-1, 1));
+  SampleAndGroup<float> serial(50, 8), parallel(50, 8);
+  ThreadPool pool(2);
+  for (int round = 0; round < 2; ++round) {  // the second round reuses the scratch
+    serial.sample(xyz, 3);
+    parallel.sample(xyz, 3, &pool);
+    EXPECT_EQ(serial.centres(), parallel.centres());
+    EXPECT_EQ(serial.neighbours(), parallel.neighbours());
+    EXPECT_EQ(serial.new_xyz(), parallel.new_xyz());
   }
 }
 
