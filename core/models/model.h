@@ -10,6 +10,7 @@
 
 #include "core/models/model_config.h"
 #include "core/nn/param_store.h"
+#include "core/nn/rng.h"
 #include "core/nn/tensor.h"
 
 #include <memory>
@@ -31,6 +32,9 @@ class Model {
   nn::ParamStore<T>& params() { return params_; }
   const nn::ParamStore<T>& params() const { return params_; }
   const ModelConfig& config() const { return config_; }
+  // The generator of the dropout masks (nullptr: the model draws none).  The trainer
+  // reseeds it every step, so a resumed run draws the same masks.
+  virtual nn::Rng* dropout_rng() { return nullptr; }
 
  protected:
   explicit Model(ModelConfig config) : config_(std::move(config)) {}

@@ -13,6 +13,7 @@ class PctBaselineSkeleton final : public SkeletonModel<T> {
   explicit PctBaselineSkeleton(const ModelConfig& c);
   const Mat<T>& forward(const Mat<T>& points, Index batch, Mode mode) override;
   void backward(const Mat<T>& djoints) override;
+  nn::Rng* dropout_rng() override { return &rng_; }
 
  private:
   nn::Rng rng_;  // dropout masks
@@ -28,6 +29,7 @@ class PctBaselineSkin final : public SkinModel<T> {
   explicit PctBaselineSkin(const ModelConfig& c);
   const Mat<T>& forward(const Mat<T>& points, const Mat<T>& joints, Index batch, Mode mode) override;
   const Mat<T>& backward(const Mat<T>& dskin) override;
+  nn::Rng* dropout_rng() override { return &rng_; }
 
  private:
   nn::Rng rng_;

@@ -17,6 +17,7 @@ class PtcnnSkeleton final : public SkeletonModel<T> {
   explicit PtcnnSkeleton(const ModelConfig& c);
   const Mat<T>& forward(const Mat<T>& points, Index batch, Mode mode) override;
   void backward(const Mat<T>& djoints) override;
+  nn::Rng* dropout_rng() override { return &rng_; }
 
  private:
   nn::Rng rng_;
@@ -35,6 +36,7 @@ class PtcnnNoAttnSkeleton final : public SkeletonModel<T> {
   explicit PtcnnNoAttnSkeleton(const ModelConfig& c);
   const Mat<T>& forward(const Mat<T>& points, Index batch, Mode mode) override;
   void backward(const Mat<T>& djoints) override;
+  nn::Rng* dropout_rng() override { return &rng_; }
 
  private:
   nn::Rng rng_;
@@ -52,6 +54,7 @@ class PtcnnSkin final : public SkinModel<T> {
   explicit PtcnnSkin(const ModelConfig& c);
   const Mat<T>& forward(const Mat<T>& points, const Mat<T>& joints, Index batch, Mode mode) override;
   const Mat<T>& backward(const Mat<T>& dskin) override;
+  nn::Rng* dropout_rng() override { return &rng_; }
 
  private:
   void interpolate(const Mat<T>& points, const Mat<T>& fused, Index batch);

@@ -1,5 +1,8 @@
 #include "core/nn/batchnorm.h"
 
+#include "core/nn/batch_stat_reducer.h"
+
+#include <span>
 #include <stdexcept>
 
 namespace autorig::nn {
@@ -23,15 +26,35 @@ Mat<T>& BatchNorm<T>::forward(const Mat<T>& x, Mode mode) {
   auto rmean = store_->buffer(running_mean_).col(0);
   auto rvar = store_->buffer(running_var_).col(0);
   if (mode == Mode::kTrain) {
-    if (m < 2) throw std::invalid_argument("BatchNorm: training needs more than one value per channel");
-    mean_ = x.rowwise().mean();
-    xhat_ = x.colwise() - mean_;
-    var_ = xhat_.array().square().rowwise().sum() / T(m);
+    BatchStatReducer* reducer = store_->batch_stat_reducer();
+    double total = static_cast<double>(m);
+    if (reducer) {
+      // Synchronized: the same two passes over the global batch (sums reduced in double).
+      stats_.resize(channels_ + 1);
+      stats_.head(channels_) = x.template cast<double>().rowwise().sum();
+      stats_[channels_] = static_cast<double>(m);
+      reducer->allreduce_sum(std::span<double>(stats_.data(), static_cast<std::size_t>(stats_.size())));
+      total = stats_[channels_];
+      if (total < 2) throw std::invalid_argument("BatchNorm: training needs more than one value per channel");
+      mean_ = (stats_.head(channels_) / total).template cast<T>();
+      xhat_ = x.colwise() - mean_;
+      stats_.resize(channels_);
+      stats_ = xhat_.template cast<double>().array().square().rowwise().sum().matrix();
+      reducer->allreduce_sum(std::span<double>(stats_.data(), static_cast<std::size_t>(stats_.size())));
+      var_ = (stats_ / total).template cast<T>();
+    } else {
+      if (m < 2) throw std::invalid_argument("BatchNorm: training needs more than one value per channel");
+      mean_ = x.rowwise().mean();
+      xhat_ = x.colwise() - mean_;
+      var_ = xhat_.array().square().rowwise().sum() / T(m);
+    }
+    total_ = total;
     inv_std_ = (var_.array() + T(kEps)).rsqrt();
     xhat_.array().colwise() *= inv_std_.array();
     const T k = T(kMomentum);
     rmean = (T(1) - k) * rmean + k * mean_;
-    rvar = (T(1) - k) * rvar + k * var_ * (T(m) / T(m - 1));
+    const T unbias = reducer ? T(total / (total - 1)) : T(m) / T(m - 1);
+    rvar = (T(1) - k) * rvar + k * var_ * unbias;
   } else {
     // One pass: y = x·γ/σ + (β − μ·γ/σ).
     x_ = &x;
@@ -67,8 +90,18 @@ const Mat<T>& BatchNorm<T>::backward(const Mat<T>& dy) {
   scale_ = gamma.array() * inv_std_.array();  // C
   if (mode_ == Mode::kTrain) {
     // dx = γ/σ · (dy − mean(dy) − x̂ · mean(dy ⊙ x̂)), per channel.
-    mean_ = dy.rowwise().sum() / T(m);
-    var_ = (dy.array() * xhat_.array()).rowwise().sum().matrix() / T(m);
+    if (BatchStatReducer* reducer = store_->batch_stat_reducer()) {
+      // Synchronized: the two channel means of the backward pass over the global batch.
+      stats_.resize(2 * channels_);
+      stats_.head(channels_) = dy.template cast<double>().rowwise().sum();
+      stats_.tail(channels_) = (dy.array() * xhat_.array()).template cast<double>().rowwise().sum().matrix();
+      reducer->allreduce_sum(std::span<double>(stats_.data(), static_cast<std::size_t>(stats_.size())));
+      mean_ = (stats_.head(channels_) / total_).template cast<T>();
+      var_ = (stats_.tail(channels_) / total_).template cast<T>();
+    } else {
+      mean_ = dy.rowwise().sum() / T(m);
+      var_ = (dy.array() * xhat_.array()).rowwise().sum().matrix() / T(m);
+    }
     dx_ = dy.colwise() - mean_;
     dx_.array() -= xhat_.array().colwise() * var_.array();
     dx_.array().colwise() *= scale_.array();

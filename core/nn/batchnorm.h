@@ -4,6 +4,9 @@
 //              momentum 0.1 using the unbiased variance, as PyTorch does;
 //   inference: running statistics.
 // Parameters: weight, bias (C × 1).  Buffers: running_mean, running_var (C × 1).
+// Synchronized BatchNorm: when the store has a BatchStatReducer (batch_stat_reducer.h),
+// training statistics (forward: Σx, Σ(x − μ)², the column count; backward: Σdy, Σdy·x̂)
+// are summed over all ranks, so every rank normalizes with the global batch's statistics.
 #pragma once
 
 #include "core/nn/param_store.h"
@@ -41,6 +44,8 @@ class BatchNorm {
   Vec<T> inv_std_;  // C
   Vec<T> mean_, var_, scale_, shift_;  // C: batch statistics (backward: the two channel means), γ/σ, β − μγ/σ
   Mat<T> y_, dx_;
+  Eigen::VectorXd stats_;  // reduced sums (synchronized mode)
+  double total_ = 0;       // columns over all ranks in the last training forward
 };
 
 }  // namespace autorig::nn

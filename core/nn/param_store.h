@@ -15,6 +15,8 @@
 #include "core/nn/rng.h"
 #include "core/nn/tensor.h"
 
+#include <Eigen/Core>
+
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
@@ -26,6 +28,7 @@
 namespace autorig::nn {
 
 class ThreadPool;
+class BatchStatReducer;
 
 enum class Init {
   kZero,
@@ -97,6 +100,11 @@ class ParamStore {
   ThreadPool* pool() const { return pool_; }
   void set_pool(ThreadPool* pool) { pool_ = pool; }
 
+  // Synchronized BatchNorm (core/nn/batch_stat_reducer.h): when set, the model's
+  // BatchNorm layers reduce their training statistics through it.  Not owned.
+  BatchStatReducer* batch_stat_reducer() const { return batch_stat_reducer_; }
+  void set_batch_stat_reducer(BatchStatReducer* r) { batch_stat_reducer_ = r; }
+
   const std::vector<TensorSpec>& param_specs() const { return params_; }
   const std::vector<TensorSpec>& buffer_specs() const { return buffers_; }
 
@@ -150,9 +158,12 @@ class ParamStore {
   std::vector<TensorSpec> params_, buffers_;
   std::unordered_set<std::string> names_;
   Index param_size_ = 0, buffer_size_ = 0;
-  std::vector<T> values_, grads_, buffer_values_;
+  // Aligned like Eigen's own matrices: Eigen picks its vectorized paths by address, so a
+  // buffer whose alignment varied with the heap would round differently from run to run.
+  std::vector<T, Eigen::aligned_allocator<T>> values_, grads_, buffer_values_;
   bool finalized_ = false;
   ThreadPool* pool_ = nullptr;
+  BatchStatReducer* batch_stat_reducer_ = nullptr;
 };
 
 }  // namespace autorig::nn

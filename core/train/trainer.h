@@ -11,20 +11,21 @@
 
 #include "core/nn/thread_pool.h"
 #include "core/train/communicator.h"
+#include "core/train/train_config.h"
 
 #include <absl/status/statusor.h>
 #include <nlohmann/json.hpp>
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <optional>
 #include <string>
 
 namespace autorig::train {
 
-// Parsed, validated trainer configuration (docs/training.md).  Unknown keys and
-// out-of-range values are InvalidArgument naming the key.
-struct TrainConfig;
+// Parsed, validated trainer configuration (docs/training.md; fields: train_config.h).
+// Unknown keys and out-of-range values are InvalidArgument naming the key.
 absl::StatusOr<TrainConfig> parse_train_config(const nlohmann::json& json);
 nlohmann::json to_json(const TrainConfig& config);
 
@@ -55,6 +56,8 @@ class TrainObserver {
   virtual void on_step(const StepReport&) {}
   virtual void on_epoch(const EpochReport&) {}
   virtual void on_checkpoint(const CheckpointReport&) {}
+  // Tolerated problems (a character skipped for missing joints, …), one line each.
+  virtual void on_warning(const std::string&) {}
   virtual bool stop_requested() { return false; }
 };
 
@@ -64,6 +67,9 @@ struct TrainEnvironment {
   TrainObserver* observer = nullptr;     // rank 0; may be null
   std::string output_dir;                // checkpoints, metrics logs (rank 0 writes)
   std::optional<std::string> resume_from;  // a checkpoint to continue from exactly
+  // Wall-clock seconds since the Unix epoch (log timestamps, step and epoch timing);
+  // null = the system clock.  Injected so tests are exact.
+  std::function<double()> clock;
 };
 
 enum class TrainOutcome { kCompleted, kStopped };
