@@ -14,7 +14,8 @@ packages=(
   libgtest-dev libgmock-dev
   libtinygltf-dev nlohmann-json3-dev libstb-dev
   libmeshoptimizer-dev libdraco-dev libassimp-dev
-  libsqlite3-dev zlib1g-dev
+  libsqlite3-dev zlib1g-dev libssl-dev
+  prometheus  # the integration tests scrape rig-server with a real Prometheus
   clang libclang-rt-14-dev  # libFuzzer targets, run by `make test` (tests/fuzz/run.sh)
 )
 for arg in "$@"; do

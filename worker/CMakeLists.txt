@@ -1,5 +1,6 @@
 # rig-worker: the MPI Communicator, lease client, predict and train runners.
 find_package(MPI REQUIRED COMPONENTS CXX)
+find_package(OpenSSL REQUIRED)
 find_package(spdlog REQUIRED)
 
 # autorig_mpi: core/train/communicator.h over MPI, for rig-worker, rig-train and the tests.
@@ -8,4 +9,31 @@ add_library(autorig::mpi ALIAS autorig_mpi)
 target_include_directories(autorig_mpi PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(autorig_mpi PUBLIC autorig::core MPI::MPI_CXX PRIVATE autorig::warnings)
 
+# autorig_worker: everything of rig-worker but main(), without MPI (it talks to peers
+# through train::Communicator), so the unit tests link it with a fake.
+add_library(autorig_worker
+  command.cpp
+  batch_shares.cpp
+  predict_response.cpp
+  predict_runner.cpp
+  model_cache.cpp
+  sha256.cpp
+  server_link.cpp
+  artifact_client.cpp
+  lease_monitor.cpp
+  job_observer.cpp
+  train_job.cpp
+  train_runner.cpp
+  worker_loop.cpp
+  worker_options.cpp)
+add_library(autorig::worker ALIAS autorig_worker)
+target_include_directories(autorig_worker PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(autorig_worker
+  PUBLIC autorig::core autorig::proto spdlog::spdlog
+  PRIVATE OpenSSL::Crypto autorig::warnings)
+
+add_executable(rig-worker rig_worker.cpp)
+target_link_libraries(rig-worker PRIVATE autorig::worker autorig::mpi autorig::warnings)
+target_compile_definitions(rig-worker PRIVATE
+  AUTORIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" AUTORIG_VERSION="${PROJECT_VERSION}")
 include(train.cmake)

@@ -1,0 +1,61 @@
+// Every limit and timing of rig-server, with its default.  Set from a JSON file
+// (`--config F`, keys as below) and/or flags (`--max-batch-size 16`: the key with dashes);
+// flags win.  docs/server.md explains each one.
+#pragma once
+
+#include <absl/status/status.h>
+#include <absl/status/statusor.h>
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace autorig::server {
+
+struct ServerConfig {
+  // Predict input.
+  std::int64_t max_vertices = 1'000'000;
+  std::int64_t max_faces = 2'000'000;
+  std::int64_t max_bones = 1024;
+  std::int64_t max_message_bytes = 64ll << 20;    // gRPC receive and send limit
+  std::int64_t max_decoded_bytes = 512ll << 20;   // importer's budget for decompressed data
+  std::int64_t sample_points = 1024;              // a mesh without faces needs this many vertices
+  // Batching.
+  std::int64_t queue_depth = 256;                 // predicts waiting for a batch; more → RESOURCE_EXHAUSTED
+  std::int64_t max_batch_size = 8;
+  std::int64_t batch_delay_ms = 10;               // the oldest request waits at most this for company
+  std::int64_t predict_timeout_ms = 120'000;      // deadline of a Predict whose caller set none
+  std::int64_t decode_threads = 2;
+  // Jobs and workers.
+  std::int64_t lease_timeout_ms = 15'000;
+  std::int64_t heartbeat_interval_ms = 3'000;
+  std::int64_t max_attempts = 3;
+  std::int64_t max_pull_wait_ms = 30'000;
+  // Artifacts.
+  std::int64_t max_upload_bytes = 4ll << 30;
+  std::int64_t chunk_bytes = 1 << 20;             // DownloadArtifact / FetchArtifact chunk size
+  // Shutdown.
+  std::int64_t drain_timeout_ms = 10'000;         // wait for queued predicts to finish
+  std::int64_t shutdown_grace_ms = 5'000;         // then gRPC Shutdown with this deadline
+};
+
+// The configuration keys, in declaration order.
+const std::vector<std::string>& config_keys();
+
+// Sets one key from its decimal text; InvalidArgument for an unknown key, bad number or
+// a value out of the key's range.
+absl::Status set_config_value(ServerConfig& config, std::string_view key, std::string_view value);
+
+// Overlays a JSON object of {key: integer}; unknown keys are InvalidArgument.
+absl::Status apply_config_json(ServerConfig& config, std::string_view json_text);
+
+// Cross-field checks (heartbeat interval below the lease timeout, chunk below message size).
+absl::Status validate_config(const ServerConfig& config);
+
+std::string config_to_json(const ServerConfig& config);
+
+// The value of a key (config_keys()); 0 for an unknown key.
+std::int64_t config_value(const ServerConfig& config, std::string_view key);
+
+}  // namespace autorig::server

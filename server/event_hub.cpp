@@ -1,0 +1,60 @@
+#include "server/event_hub.h"
+
+#include <vector>
+
+namespace autorig::server {
+
+void EventHub::subscribe(const std::string& job_id, JobSubscriber* subscriber) {
+  std::lock_guard lock(mu_);
+  subscribers_[job_id].insert(subscriber);
+}
+
+void EventHub::unsubscribe(const std::string& job_id, JobSubscriber* subscriber) {
+  std::lock_guard lock(mu_);
+  auto it = subscribers_.find(job_id);
+  if (it == subscribers_.end()) return;
+  it->second.erase(subscriber);
+  if (it->second.empty()) subscribers_.erase(it);
+}
+
+void EventHub::notify(const std::string& job_id) {
+  std::vector<JobSubscriber*> targets;
+  {
+    std::lock_guard lock(mu_);
+    auto it = subscribers_.find(job_id);
+    if (it == subscribers_.end()) return;
+    for (JobSubscriber* s : it->second) {
+      s->ref();
+      targets.push_back(s);
+    }
+  }
+  for (JobSubscriber* s : targets) {
+    s->on_job_changed();
+    s->unref();
+  }
+}
+
+void EventHub::shutdown() {
+  std::vector<JobSubscriber*> targets;
+  {
+    std::lock_guard lock(mu_);
+    for (auto& [job, set] : subscribers_)
+      for (JobSubscriber* s : set) {
+        s->ref();
+        targets.push_back(s);
+      }
+  }
+  for (JobSubscriber* s : targets) {
+    s->on_shutdown();
+    s->unref();
+  }
+}
+
+std::size_t EventHub::subscribers() const {
+  std::lock_guard lock(mu_);
+  std::size_t n = 0;
+  for (const auto& [job, set] : subscribers_) n += set.size();
+  return n;
+}
+
+}  // namespace autorig::server

@@ -1,0 +1,69 @@
+#include "server/job_spec.h"
+
+#include "core/models/model.h"
+#include "core/train/trainer.h"
+#include "server/status_macros.h"
+
+#include <absl/strings/str_cat.h>
+#include <absl/strings/str_join.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+
+namespace autorig::server {
+namespace v1 = ::autorig::v1;
+namespace {
+
+absl::Status check_dataset(const std::string& dataset_id, const std::string& field, JobStore& store) {
+  absl::StatusOr<v1::Artifact> artifact = store.artifact(dataset_id);
+  if (!artifact.ok()) {
+    if (artifact.status().code() == absl::StatusCode::kNotFound)
+      return absl::InvalidArgumentError(absl::StrCat(field, ": no artifact '", dataset_id, "' (upload it with UploadDataset)"));
+    return artifact.status();
+  }
+  if (artifact->kind() != "dataset")
+    return absl::InvalidArgumentError(absl::StrCat(field, ": artifact '", dataset_id, "' is a ", artifact->kind(), ", not a dataset"));
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::Status validate_submit(const v1::SubmitJobRequest& request, JobStore& store) {
+  if (request.idempotency_key().empty()) return absl::InvalidArgumentError("idempotency_key is required");
+  if (request.idempotency_key().size() > 128) return absl::InvalidArgumentError("idempotency_key is longer than 128 bytes");
+  const v1::JobSpec& spec = request.spec();
+  switch (spec.kind_case()) {
+    case v1::JobSpec::kTrain: {
+      const v1::TrainJobSpec& train = spec.train();
+      const auto& names = models::model_names();
+      if (std::find(names.begin(), names.end(), train.model()) == names.end())
+        return absl::InvalidArgumentError(absl::StrCat("spec.train.model: unknown model '", train.model(),
+                                                       "' (known: ", absl::StrJoin(names, ", "), ")"));
+      if (!train.dataset_id().empty()) AR_RETURN_IF_ERROR(check_dataset(train.dataset_id(), "spec.train.dataset_id", store));
+      if (!train.config_json().empty()) {
+        const nlohmann::json config = nlohmann::json::parse(train.config_json(), nullptr, false);
+        if (config.is_discarded() || !config.is_object())
+          return absl::InvalidArgumentError("spec.train.config_json: not a JSON object");
+        absl::StatusOr<train::TrainConfig> parsed = train::parse_train_config(config);
+        if (!parsed.ok())
+          return absl::InvalidArgumentError(absl::StrCat("spec.train.config_json: ", parsed.status().message()));
+      }
+      if (train.epochs() > 100'000) return absl::InvalidArgumentError("spec.train.epochs: above 100000");
+      if (train.batch_size() > 4096) return absl::InvalidArgumentError("spec.train.batch_size: above 4096");
+      if (!(train.learning_rate() >= 0.0) || train.learning_rate() > 10.0)
+        return absl::InvalidArgumentError("spec.train.learning_rate: must be in [0, 10] (0 = default)");
+      return absl::OkStatus();
+    }
+    case v1::JobSpec::kBatchPredict: {
+      const v1::BatchPredictJobSpec& batch = spec.batch_predict();
+      if (batch.dataset_id().empty()) return absl::InvalidArgumentError("spec.batch_predict.dataset_id is required");
+      AR_RETURN_IF_ERROR(check_dataset(batch.dataset_id(), "spec.batch_predict.dataset_id", store));
+      if (batch.options().skin_top_k() > 22) return absl::InvalidArgumentError("spec.batch_predict.options.skin_top_k: above 22");
+      return absl::OkStatus();
+    }
+    default:
+      return absl::InvalidArgumentError("spec: neither train nor batch_predict is set");
+  }
+}
+
+}  // namespace autorig::server

@@ -1,0 +1,97 @@
+#include "server/lease_manager.h"
+
+#include "server/status_macros.h"
+
+#include "server/log_format.h"
+
+#include <spdlog/spdlog.h>
+
+namespace autorig::server {
+
+LeaseManager::LeaseManager(JobStore& store, const Clock& clock, Duration lease_timeout)
+    : store_(store), clock_(clock), lease_timeout_(lease_timeout) {}
+
+absl::Status LeaseManager::recover() {
+  AR_ASSIGN_OR_RETURN(std::vector<LeaseInfo> leases, store_.running_leases());
+  const TimePoint expires = clock_.now() + lease_timeout_;
+  std::lock_guard lock(mu_);
+  for (const LeaseInfo& lease : leases) {
+    expiry_[lease.lease_id] = expires;
+    spdlog::info("event=lease_recovered job={} lease={} worker={}", lease.job_id, lease.lease_id, lease.worker_id);
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::optional<LeaseGrant>> LeaseManager::grant_next(const std::string& worker_id) {
+  AR_ASSIGN_OR_RETURN(std::optional<LeaseGrant> grant, store_.lease_next(worker_id));
+  if (grant) {
+    std::lock_guard lock(mu_);
+    expiry_[grant->lease_id] = clock_.now() + lease_timeout_;
+  }
+  return grant;
+}
+
+autorig::v1::HeartbeatResponse LeaseManager::heartbeat(const autorig::v1::HeartbeatRequest& request) {
+  autorig::v1::HeartbeatResponse response;
+  for (const std::string& lease_id : request.lease_ids()) {
+    absl::StatusOr<LeaseInfo> lease = store_.lease(lease_id);
+    if (!lease.ok()) {
+      response.add_lost_lease_ids(lease_id);
+      std::lock_guard lock(mu_);
+      expiry_.erase(lease_id);
+      continue;
+    }
+    {
+      std::lock_guard lock(mu_);
+      expiry_[lease_id] = clock_.now() + lease_timeout_;
+    }
+    if (lease->cancel_requested) response.add_cancel_lease_ids(lease_id);
+  }
+  return response;
+}
+
+std::vector<autorig::v1::Job> LeaseManager::sweep() {
+  std::vector<std::string> expired;
+  {
+    const TimePoint now = clock_.now();
+    std::lock_guard lock(mu_);
+    for (auto it = expiry_.begin(); it != expiry_.end();) {
+      if (it->second <= now) {
+        expired.push_back(it->first);
+        it = expiry_.erase(it);
+      } else {
+        ++it;
+      }
+    }
+  }
+  std::vector<autorig::v1::Job> jobs;
+  for (const std::string& lease_id : expired) {
+    absl::StatusOr<autorig::v1::Job> job = store_.lose_lease(lease_id, "no heartbeat within the lease timeout");
+    if (!job.ok()) {
+      if (job.status().code() != absl::StatusCode::kAborted)
+        spdlog::error("event=lease_expiry_failed lease={} error=\"{}\"", lease_id, job.status().message());
+      continue;
+    }
+    spdlog::warn("event=lease_lost job={} lease={} attempt={} state={}", job->id(), lease_id, job->attempt(),
+                 autorig::v1::JobState_Name(job->state()));
+    jobs.push_back(std::move(*job));
+  }
+  return jobs;
+}
+
+absl::StatusOr<autorig::v1::Job> LeaseManager::lose(const std::string& lease_id, const std::string& reason) {
+  release(lease_id);
+  return store_.lose_lease(lease_id, reason);
+}
+
+void LeaseManager::release(const std::string& lease_id) {
+  std::lock_guard lock(mu_);
+  expiry_.erase(lease_id);
+}
+
+std::size_t LeaseManager::active() const {
+  std::lock_guard lock(mu_);
+  return expiry_.size();
+}
+
+}  // namespace autorig::server

@@ -1,0 +1,131 @@
+#include "server/mesh_validation.h"
+
+#include "core/mesh/import.h"
+#include "core/rig/skeleton.h"
+#include "server/status_macros.h"
+
+#include <absl/strings/str_cat.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace autorig::server {
+namespace v1 = ::autorig::v1;
+namespace {
+
+constexpr int kJointFloats = 3 * rig::kNumJoints;
+
+absl::Status invalid(const std::string& field, const std::string& problem) {
+  return absl::InvalidArgumentError(absl::StrCat(field, ": ", problem));
+}
+
+absl::Status validate_options(const v1::PredictOptions& options) {
+  if (options.skin_top_k() > static_cast<unsigned>(rig::kNumJoints)) return invalid("options.skin_top_k", absl::StrCat(options.skin_top_k(), " is above 22"));
+  if (options.glb_influences() != 0 && options.glb_influences() != 4 && options.glb_influences() != 8)
+    return invalid("options.glb_influences", absl::StrCat(options.glb_influences(), " is not 4 or 8"));
+  if (!v1::JointNaming_IsValid(options.naming()))
+    return invalid("options.naming", absl::StrCat("unknown value ", static_cast<int>(options.naming())));
+  return absl::OkStatus();
+}
+
+absl::Status validate_joints(const v1::PredictRequest& request) {
+  if (request.joints_size() == 0) return absl::OkStatus();
+  if (request.joints_size() != kJointFloats)
+    return invalid("joints", absl::StrCat(request.joints_size(), " floats; expected 66 (22 joints × xyz) or none"));
+  for (int i = 0; i < request.joints_size(); ++i)
+    if (!std::isfinite(request.joints(i))) return invalid("joints", absl::StrCat("value ", i, " is not finite"));
+  return absl::OkStatus();
+}
+
+void copy_asset(const mesh::RiggedAsset& asset, v1::MeshArrays& mesh) {
+  // Matrix3X storage is column-major: x0 y0 z0 x1 … as the proto wants.
+  mesh.mutable_vertices()->Assign(asset.vertices.data(), asset.vertices.data() + asset.vertices.size());
+  mesh.mutable_faces()->Assign(asset.faces.data(), asset.faces.data() + asset.faces.size());
+}
+
+}  // namespace
+
+absl::Status validate_mesh_arrays(const v1::MeshArrays& mesh, const ServerConfig& config, const std::string& field) {
+  if (mesh.vertices_size() % 3 != 0)
+    return invalid(field + ".vertices", absl::StrCat(mesh.vertices_size(), " floats is not a multiple of 3"));
+  const std::int64_t vertex_count = mesh.vertices_size() / 3;
+  if (vertex_count == 0) return invalid(field + ".vertices", "the mesh has no vertices");
+  if (vertex_count > config.max_vertices)
+    return invalid(field + ".vertices", absl::StrCat(vertex_count, " vertices exceed the server's limit of ",
+                                                     config.max_vertices, " (max_vertices)"));
+  if (mesh.faces_size() % 3 != 0)
+    return invalid(field + ".faces", absl::StrCat(mesh.faces_size(), " indices is not a multiple of 3"));
+  const std::int64_t face_count = mesh.faces_size() / 3;
+  if (face_count > config.max_faces)
+    return invalid(field + ".faces",
+                   absl::StrCat(face_count, " faces exceed the server's limit of ", config.max_faces, " (max_faces)"));
+  if (face_count == 0 && vertex_count < config.sample_points)
+    return invalid(field + ".faces", absl::StrCat("the mesh has no faces and only ", vertex_count,
+                                                  " vertices; sampling without faces needs at least ",
+                                                  config.sample_points));
+  float lo[3] = {std::numeric_limits<float>::max(), std::numeric_limits<float>::max(),
+                 std::numeric_limits<float>::max()};
+  float hi[3] = {std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest(),
+                 std::numeric_limits<float>::lowest()};
+  for (int i = 0; i < mesh.vertices_size(); ++i) {
+    const float v = mesh.vertices(i);
+    if (!std::isfinite(v))
+      return invalid(field + ".vertices", absl::StrCat("vertex ", i / 3, " has a non-finite coordinate"));
+    lo[i % 3] = std::min(lo[i % 3], v);
+    hi[i % 3] = std::max(hi[i % 3], v);
+  }
+  const float extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+  if (!(extent > 1e-12f)) return invalid(field + ".vertices", "all vertices coincide (zero extent)");
+  for (int i = 0; i < mesh.faces_size(); ++i) {
+    const std::int32_t index = mesh.faces(i);
+    if (index < 0 || index >= vertex_count)
+      return invalid(field + ".faces", absl::StrCat("face ", i / 3, " has vertex index ", index, " outside [0, ",
+                                                    vertex_count, ")"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<DecodedPredict> decode_predict_request(const v1::PredictRequest& request, const ServerConfig& config) {
+  if (request.request_id().size() > 128) return invalid("request_id", "longer than 128 bytes");
+  AR_RETURN_IF_ERROR(validate_joints(request));
+  AR_RETURN_IF_ERROR(validate_options(request.options()));
+  DecodedPredict decoded;
+  v1::PredictItem& item = decoded.item;
+  item.set_request_id(request.request_id());
+  item.mutable_joints()->CopyFrom(request.joints());
+  *item.mutable_options() = request.options();
+  switch (request.mesh().source_case()) {
+    case v1::MeshInput::kFile: {
+      const v1::MeshFile& file = request.mesh().file();
+      if (file.data().empty()) return invalid("mesh.file.data", "empty");
+      mesh::ImportLimits limits;
+      limits.max_vertices = config.max_vertices;
+      limits.max_faces = config.max_faces;
+      limits.max_bones = config.max_bones;
+      limits.max_file_bytes = config.max_message_bytes;
+      limits.max_decoded_bytes = config.max_decoded_bytes;
+      const std::string source = file.format_hint().empty() ? "mesh.file" : absl::StrCat("mesh.file (", file.format_hint(), ")");
+      absl::StatusOr<mesh::RiggedAsset> asset = mesh::import_asset_bytes(file.data(), file.format_hint(), limits, source);
+      if (!asset.ok()) {
+        // Importers answer InvalidArgument, NotFound or Unimplemented; the caller sees the
+        // file as a bad argument in every case except an unsupported format.
+        if (asset.status().code() == absl::StatusCode::kUnimplemented) return asset.status();
+        return absl::InvalidArgumentError(asset.status().message());
+      }
+      copy_asset(*asset, *item.mutable_mesh());
+      decoded.warnings = asset->warnings;
+      AR_RETURN_IF_ERROR(validate_mesh_arrays(item.mesh(), config, "mesh.file"));
+      break;
+    }
+    case v1::MeshInput::kArrays:
+      AR_RETURN_IF_ERROR(validate_mesh_arrays(request.mesh().arrays(), config, "mesh.arrays"));
+      *item.mutable_mesh() = request.mesh().arrays();
+      break;
+    default:
+      return invalid("mesh", "neither file nor arrays is set");
+  }
+  return decoded;
+}
+
+}  // namespace autorig::server

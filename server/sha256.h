@@ -1,0 +1,30 @@
+// Incremental SHA-256 through OpenSSL's EVP interface; hex digests are lowercase.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <string_view>
+
+namespace autorig::server {
+
+class Sha256 {
+ public:
+  Sha256();
+  ~Sha256();
+  Sha256(const Sha256&) = delete;
+  Sha256& operator=(const Sha256&) = delete;
+
+  void update(std::string_view bytes);
+  std::string hex_digest();  // finishes the hash; the object is then spent
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+std::string sha256_hex(std::string_view bytes);
+
+// 64 lowercase or uppercase hex digits.
+bool is_sha256_hex(std::string_view text);
+
+}  // namespace autorig::server

@@ -1,0 +1,85 @@
+#include "worker/worker_options.h"
+
+#include <absl/strings/numbers.h>
+#include <absl/strings/str_cat.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+
+namespace autorig::worker {
+namespace fs = std::filesystem;
+
+std::string worker_usage() {
+  return "usage: mpirun -np N rig-worker --server HOST:PORT [options]\n"
+         "  --token-file F        bearer token for the server (one line)\n"
+         "  --tls-ca F            PEM root certificates (TLS); plaintext without\n"
+         "  --threads-per-rank N  compute threads per rank (default max(1, cores / local ranks))\n"
+         "  --models-dir D        builtin checkpoints <name>.ckpt (default <repo>/models)\n"
+         "  --cache-dir D         artifacts, datasets, job work dirs (default $TMPDIR/autorig-worker;\n"
+         "                        \"{rank}\" in D is replaced by the rank: one cache per rank)\n"
+         "  --default-data D      data of jobs without a dataset (default <repo>/../shared/data/valid)\n"
+         "  --model-cache N       model pairs kept loaded per rank (default 2)\n"
+         "  --pull-wait-ms MS     long-poll wait (default 20000)\n"
+         "  --heartbeat-ms MS     heartbeat interval (default: the server's)\n"
+         "  --max-message-bytes N gRPC message limit (default 268435456)\n"
+         "  --max-dataset-bytes N unpacked dataset limit (default 8 GiB)\n"
+         "  --log-level L         trace|debug|info|warn|error (default info)\n";
+}
+
+int threads_per_rank(int requested, unsigned cores, int local_ranks) {
+  if (requested > 0) return requested;
+  return std::max(1, static_cast<int>(cores) / std::max(1, local_ranks));
+}
+
+absl::StatusOr<WorkerOptions> parse_worker_options(const std::vector<std::string>& args,
+                                                   const std::string& source_dir) {
+  WorkerOptions o;
+  std::error_code ec;
+  if (!source_dir.empty()) {
+    o.models_dir = (fs::path(source_dir) / "models").string();
+    const fs::path data = fs::path(source_dir) / ".." / "shared" / "data" / "valid";
+    if (fs::is_directory(data, ec)) o.default_data = fs::weakly_canonical(data, ec).string();
+  }
+  const char* tmp = std::getenv("TMPDIR");
+  o.cache_dir = (fs::path(tmp != nullptr && *tmp ? tmp : "/tmp") / "autorig-worker").string();
+
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--help" || a == "-h") {
+      o.help = true;
+      continue;
+    }
+    if (i + 1 >= args.size()) return absl::InvalidArgumentError(absl::StrCat(a, ": needs a value (or unknown flag)"));
+    const std::string& v = args[++i];
+    const auto number = [&](auto* out, auto lo) -> absl::Status {
+      std::int64_t n = 0;
+      if (!absl::SimpleAtoi(v, &n) || n < static_cast<std::int64_t>(lo))
+        return absl::InvalidArgumentError(absl::StrCat(a, ": '", v, "' is not an integer >= ", lo));
+      *out = static_cast<std::remove_pointer_t<decltype(out)>>(n);
+      return absl::OkStatus();
+    };
+    absl::Status s;
+    if (a == "--server") o.server = v;
+    else if (a == "--token-file") o.token_file = v;
+    else if (a == "--tls-ca") o.tls_ca = v;
+    else if (a == "--threads-per-rank") s = number(&o.threads_per_rank, 1);
+    else if (a == "--models-dir") o.models_dir = v;
+    else if (a == "--cache-dir") o.cache_dir = v;
+    else if (a == "--default-data") o.default_data = v;
+    else if (a == "--model-cache") s = number(&o.model_cache, 1);
+    else if (a == "--pull-wait-ms") s = number(&o.pull_wait_ms, 0);
+    else if (a == "--heartbeat-ms") s = number(&o.heartbeat_ms, 0);
+    else if (a == "--max-message-bytes") s = number(&o.max_message_bytes, 1024);
+    else if (a == "--max-dataset-bytes") s = number(&o.max_dataset_bytes, 1);
+    else if (a == "--log-level") o.log_level = v;
+    else return absl::InvalidArgumentError(absl::StrCat("unknown flag ", a, "\n", worker_usage()));
+    if (!s.ok()) return s;
+  }
+  if (o.help) return o;
+  if (o.server.empty()) return absl::InvalidArgumentError(absl::StrCat("--server is required\n", worker_usage()));
+  o.pull_wait_ms = std::min<std::int64_t>(o.pull_wait_ms, 30'000);
+  return o;
+}
+
+}  // namespace autorig::worker
