@@ -2,10 +2,55 @@
 
 #include "core/nn/batch_stat_reducer.h"
 
+#include <algorithm>
 #include <span>
 #include <stdexcept>
 
 namespace autorig::nn {
+namespace {
+
+// Per-channel passes over a C × M activation, one column at a time (contiguous, SIMD
+// across the channels), each in a single sweep.  Sums run in blocks of kBlock columns
+// that are then added, which keeps float rounding at about √(M/kBlock)·kBlock·ε
+// instead of M·ε for M = B·N·K ≈ 10⁵ columns.
+constexpr Index kBlock = 256;
+
+// sum = Σ_m x(:, m)   (and sum_xy = Σ_m x(:, m) ⊙ y(:, m) when y is given)
+// block, block_xy: scratch (kept by the caller, so a step does not allocate).
+template <class T>
+void channel_sums(const Mat<T>& x, const Mat<T>* y, Vec<T>& sum, Vec<T>* sum_xy, Vec<T>& block,
+                  Vec<T>& block_xy) {
+  const Index c = x.rows(), m = x.cols();
+  sum.setZero(c);
+  if (sum_xy) sum_xy->setZero(c);
+  for (Index j0 = 0; j0 < m; j0 += kBlock) {
+    const Index j1 = std::min(m, j0 + kBlock);
+    block = x.col(j0);
+    if (y) block_xy = x.col(j0).cwiseProduct(y->col(j0));
+    for (Index j = j0 + 1; j < j1; ++j) {
+      block += x.col(j);
+      if (y) block_xy.array() += x.col(j).array() * y->col(j).array();
+    }
+    sum += block;
+    if (sum_xy) *sum_xy += block_xy;
+  }
+}
+
+// Σ_m (x(:, m) − mean)²
+template <class T>
+void centred_square_sums(const Mat<T>& x, const Vec<T>& mean, Vec<T>& out, Vec<T>& block) {
+  const Index c = x.rows(), m = x.cols();
+  out.setZero(c);
+  block.resize(c);
+  for (Index j0 = 0; j0 < m; j0 += kBlock) {
+    const Index j1 = std::min(m, j0 + kBlock);
+    block.setZero();
+    for (Index j = j0; j < j1; ++j) block.array() += (x.col(j) - mean).array().square();
+    out += block;
+  }
+}
+
+}  // namespace
 
 template <class T>
 BatchNorm<T>::BatchNorm(ParamStore<T>& store, const std::string& name, Index channels)
@@ -26,35 +71,42 @@ Mat<T>& BatchNorm<T>::forward(const Mat<T>& x, Mode mode) {
   auto rmean = store_->buffer(running_mean_).col(0);
   auto rvar = store_->buffer(running_var_).col(0);
   if (mode == Mode::kTrain) {
+    // Two reading passes (the mean, then the centred variance) and one writing both x̂
+    // and y.  Synchronized: each pass's sums are reduced over the ranks (in double).
     BatchStatReducer* reducer = store_->batch_stat_reducer();
+    channel_sums<T>(x, nullptr, mean_, nullptr, block_, block_xy_);
     double total = static_cast<double>(m);
-    if (reducer) {
-      // Synchronized: the same two passes over the global batch (sums reduced in double).
+    if (reducer) {  // Σx and the column count
       stats_.resize(channels_ + 1);
-      stats_.head(channels_) = x.template cast<double>().rowwise().sum();
-      stats_[channels_] = static_cast<double>(m);
+      stats_.head(channels_) = mean_.template cast<double>();
+      stats_[channels_] = total;
       reducer->allreduce_sum(std::span<double>(stats_.data(), static_cast<std::size_t>(stats_.size())));
       total = stats_[channels_];
-      if (total < 2) throw std::invalid_argument("BatchNorm: training needs more than one value per channel");
-      mean_ = (stats_.head(channels_) / total).template cast<T>();
-      xhat_ = x.colwise() - mean_;
-      stats_.resize(channels_);
-      stats_ = xhat_.template cast<double>().array().square().rowwise().sum().matrix();
+    }
+    if (total < 2) throw std::invalid_argument("BatchNorm: training needs more than one value per channel");
+    mean_ = reducer ? Vec<T>((stats_.head(channels_) / total).template cast<T>()) : Vec<T>(mean_ / T(m));
+    centred_square_sums<T>(x, mean_, var_, block_);
+    if (reducer) {
+      stats_ = var_.template cast<double>();
       reducer->allreduce_sum(std::span<double>(stats_.data(), static_cast<std::size_t>(stats_.size())));
       var_ = (stats_ / total).template cast<T>();
     } else {
-      if (m < 2) throw std::invalid_argument("BatchNorm: training needs more than one value per channel");
-      mean_ = x.rowwise().mean();
-      xhat_ = x.colwise() - mean_;
-      var_ = xhat_.array().square().rowwise().sum() / T(m);
+      var_ /= T(m);
     }
     total_ = total;
     inv_std_ = (var_.array() + T(kEps)).rsqrt();
-    xhat_.array().colwise() *= inv_std_.array();
     const T k = T(kMomentum);
     rmean = (T(1) - k) * rmean + k * mean_;
-    const T unbias = reducer ? T(total / (total - 1)) : T(m) / T(m - 1);
-    rvar = (T(1) - k) * rvar + k * var_ * unbias;
+    rvar = (T(1) - k) * rvar + k * var_ * T(total / (total - 1));
+    const auto gamma = store_->value(weight_).col(0);
+    const auto beta = store_->value(bias_).col(0);
+    xhat_.resize(channels_, m);
+    y_.resize(channels_, m);
+    for (Index j = 0; j < m; ++j) {
+      xhat_.col(j) = (x.col(j) - mean_).cwiseProduct(inv_std_);
+      y_.col(j) = xhat_.col(j).cwiseProduct(gamma) + beta;
+    }
+    return y_;
   } else {
     // One pass: y = x·γ/σ + (β − μ·γ/σ).
     x_ = &x;
@@ -64,10 +116,6 @@ Mat<T>& BatchNorm<T>::forward(const Mat<T>& x, Mode mode) {
     y_ = (x.array().colwise() * scale_.array()).colwise() + shift_.array();
     return y_;
   }
-  const auto gamma = store_->value(weight_).col(0);
-  const auto beta = store_->value(bias_).col(0);
-  y_ = (xhat_.array().colwise() * gamma.array()).colwise() + beta.array();
-  return y_;
 }
 
 template <class T>
@@ -85,26 +133,28 @@ const Mat<T>& BatchNorm<T>::backward(const Mat<T>& dy) {
     xhat_ = x_->colwise() - store_->buffer(running_mean_).col(0);
     xhat_.array().colwise() *= inv_std_.array();
   }
-  store_->grad(weight_).col(0) += (dy.array() * xhat_.array()).rowwise().sum().matrix();
-  store_->grad(bias_).col(0) += dy.rowwise().sum();
+  // One pass for both sums: Σdy (dβ) and Σdy ⊙ x̂ (dγ), this rank's columns.
+  channel_sums<T>(dy, &xhat_, mean_, &var_, block_, block_xy_);
+  store_->grad(weight_).col(0) += var_;
+  store_->grad(bias_).col(0) += mean_;
   scale_ = gamma.array() * inv_std_.array();  // C
   if (mode_ == Mode::kTrain) {
-    // dx = γ/σ · (dy − mean(dy) − x̂ · mean(dy ⊙ x̂)), per channel.
+    // dx = γ/σ · (dy − mean(dy) − x̂ · mean(dy ⊙ x̂)), per channel, in one pass; the two
+    // means over the global batch when synchronized.
     if (BatchStatReducer* reducer = store_->batch_stat_reducer()) {
-      // Synchronized: the two channel means of the backward pass over the global batch.
       stats_.resize(2 * channels_);
-      stats_.head(channels_) = dy.template cast<double>().rowwise().sum();
-      stats_.tail(channels_) = (dy.array() * xhat_.array()).template cast<double>().rowwise().sum().matrix();
+      stats_.head(channels_) = mean_.template cast<double>();
+      stats_.tail(channels_) = var_.template cast<double>();
       reducer->allreduce_sum(std::span<double>(stats_.data(), static_cast<std::size_t>(stats_.size())));
       mean_ = (stats_.head(channels_) / total_).template cast<T>();
       var_ = (stats_.tail(channels_) / total_).template cast<T>();
     } else {
-      mean_ = dy.rowwise().sum() / T(m);
-      var_ = (dy.array() * xhat_.array()).rowwise().sum().matrix() / T(m);
+      mean_ /= T(m);
+      var_ /= T(m);
     }
-    dx_ = dy.colwise() - mean_;
-    dx_.array() -= xhat_.array().colwise() * var_.array();
-    dx_.array().colwise() *= scale_.array();
+    dx_.resize(channels_, m);
+    for (Index j = 0; j < m; ++j)
+      dx_.col(j) = ((dy.col(j) - mean_) - xhat_.col(j).cwiseProduct(var_)).cwiseProduct(scale_);
   } else {
     dx_ = dy.array().colwise() * scale_.array();
   }
