@@ -1,10 +1,10 @@
 # The two set-up commands of the README, and a few conveniences.
-#   make demo   install dependencies, build (release), run the main job on the embedded default
+#   make demo   install dependencies, build (release), serve + predict a character on the embedded default
 #   make test   install dependencies, build (dev: optimized, asserts on), run the test suites,
 #               then every libFuzzer target for FUZZ_SECONDS (clang build in build/fuzz)
 TEST_PRESET ?= dev
 RUN_PRESET ?= release
-TEST_LABELS ?= unit|gradcheck|parity|data
+TEST_LABELS ?= unit|gradcheck|parity|data|mpi|integration
 FUZZ_SECONDS ?= 15
 
 .PHONY: deps demo test fuzz build-test build-release fixtures bench clean
@@ -28,8 +28,10 @@ test: build-test
 fuzz: deps
 	FUZZ_SECONDS=$(FUZZ_SECONDS) bash tests/fuzz/run.sh
 
+# serve (rig-server + mpirun workers on free ports) → predict a character → out/demo/*.glb
+# and the npy layout → stop (client/demo.sh).
 demo: build-release
-	./build/$(RUN_PRESET)/client/rigctl demo --out out/demo
+	bash client/demo.sh build/$(RUN_PRESET)
 
 # Regenerates tests/fixtures from the PyTorch oracle (needs python3-torch: deploy/install-deps.sh --oracle).
 fixtures:

@@ -20,3 +20,7 @@ add_library(rig_alloc_count SHARED $<TARGET_OBJECTS:rig_alloc_count_obj>)
 add_dependencies(rig-bench rig_alloc_count)
 # -rdynamic: symbol names in `rig-bench --trace-allocs` backtraces.
 set_target_properties(rig-bench PROPERTIES ENABLE_EXPORTS ON)
+
+# rig-loadgen: concurrent Predict clients against a running rig-server (bench/rig_loadgen.cpp).
+add_executable(rig-loadgen rig_loadgen.cpp)
+target_link_libraries(rig-loadgen PRIVATE autorig::client_service autorig::warnings)

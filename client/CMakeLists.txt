@@ -1,5 +1,16 @@
 find_package(spdlog REQUIRED)
 
+# The client side of rig-server (channel, auth, status → exit code, watch with reconnect,
+# chunked upload/download, child processes): rigctl's service commands, rig-loadgen and the
+# integration tests share it.
+add_library(autorig_client_service STATIC
+  service_client.cpp subprocess.cpp http_get.cpp predict_output.cpp job_watch.cpp
+  artifact_commands.cpp)
+add_library(autorig::client_service ALIAS autorig_client_service)
+target_link_libraries(autorig_client_service
+  PUBLIC autorig::core autorig::proto spdlog::spdlog
+  PRIVATE autorig::warnings)
+
 add_executable(rigctl rigctl.cpp
   demo_command.cpp
   eval_command.cpp
@@ -7,6 +18,13 @@ add_executable(rigctl rigctl.cpp
   synth_command.cpp
   render_command.cpp ortho_render.cpp
   convert_command.cpp
+  predict_command.cpp
+  serve_command.cpp
+  job_commands.cpp
+  plot_command.cpp
+  plot_job_command.cpp
+  evaluate_command.cpp
+  export_model_command.cpp
   # [sources: one line a command above this marker]
   )
-target_link_libraries(rigctl PRIVATE autorig::core autorig::warnings spdlog::spdlog)
+target_link_libraries(rigctl PRIVATE autorig::core autorig::client_service autorig::warnings spdlog::spdlog)

@@ -1,10 +1,12 @@
+find_package(OpenSSL REQUIRED)  # core/io/sha256.cpp
+
 # autorig_core: the library.  No network, no MPI, no global state.
 add_library(autorig_core)
 add_library(autorig::core ALIAS autorig_core)
 target_include_directories(autorig_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(autorig_core
   PUBLIC Eigen3::Eigen Threads::Threads nlohmann_json::nlohmann_json absl::status absl::statusor
-  PRIVATE ZLIB::ZLIB
+  PRIVATE ZLIB::ZLIB OpenSSL::Crypto
   autorig::warnings)
 
 # Each area lists its own sources (one file a job), so areas can change independently.

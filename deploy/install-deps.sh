@@ -15,9 +15,12 @@ packages=(
   libtinygltf-dev nlohmann-json3-dev libstb-dev
   libmeshoptimizer-dev libdraco-dev libassimp-dev
   libsqlite3-dev zlib1g-dev libssl-dev
+  nodejs  # the Khronos glTF-Validator (npm gltf-validator) checks exported GLBs
   prometheus  # the integration tests scrape rig-server with a real Prometheus
   clang libclang-rt-14-dev  # libFuzzer targets, run by `make test` (tests/fuzz/run.sh)
 )
+# npm comes with NodeSource's nodejs; Debian packages it apart.
+if ! command -v npm >/dev/null 2>&1; then packages+=(npm); fi
 for arg in "$@"; do
   case "$arg" in
     --oracle) packages+=(python3-torch python3-numpy) ;;

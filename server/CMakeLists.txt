@@ -2,7 +2,7 @@
 # autorig_server holds everything (tests link it); rig-server is main.cpp on top.
 find_package(gRPC CONFIG REQUIRED)
 find_package(SQLite3 REQUIRED)
-find_package(OpenSSL REQUIRED)
+find_package(OpenSSL REQUIRED)  # auth.cpp: constant-time token comparison
 find_package(spdlog REQUIRED)
 find_package(prometheus-cpp CONFIG REQUIRED)
 
@@ -11,7 +11,6 @@ add_library(autorig_server
   config.cpp
   cli.cpp
   ids.cpp
-  sha256.cpp
   sqlite.cpp
   artifact_files.cpp
   auth.cpp

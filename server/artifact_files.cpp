@@ -116,7 +116,7 @@ absl::StatusOr<WrittenFile> ArtifactFiles::write_all(const std::string& artifact
 absl::StatusOr<WrittenFile> ArtifactFiles::checksum(const std::string& artifact_id) const {
   std::ifstream in(path_of(artifact_id), std::ios::binary);
   if (!in) return absl::NotFoundError(absl::StrCat("artifact file ", artifact_id, " is missing"));
-  Sha256 hash;
+  io::Sha256 hash;
   WrittenFile result;
   std::string buffer(1 << 16, '\0');
   while (in) {

@@ -8,7 +8,7 @@
 // written after the rename; an orphan file without a row is harmless.
 #pragma once
 
-#include "server/sha256.h"
+#include "core/io/sha256.h"
 
 #include <absl/status/status.h>
 #include <absl/status/statusor.h>
@@ -46,7 +46,7 @@ class ArtifactWriter {
   int fd_ = -1;
   std::uint64_t max_bytes_;
   std::uint64_t bytes_ = 0;
-  Sha256 hash_;
+  io::Sha256 hash_;
   bool committed_ = false;
 };
 

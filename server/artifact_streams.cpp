@@ -150,7 +150,7 @@ class DatasetUpload final : public UploadReactor<v1::UploadDatasetRequest, v1::U
     const v1::DatasetHeader& h = request.header();
     AR_RETURN_IF_ERROR(check_name(h.name(), "header.name"));
     if (h.total_bytes() == 0) return absl::InvalidArgumentError("header.total_bytes is 0");
-    if (!h.sha256().empty() && !is_sha256_hex(h.sha256()))
+    if (!h.sha256().empty() && !io::is_sha256_hex(h.sha256()))
       return absl::InvalidArgumentError("header.sha256 is not 64 hex digits");
     header_ = h;
     expected_sha256_ = h.sha256();
@@ -183,7 +183,7 @@ class JobArtifactUpload final : public UploadReactor<v1::UploadJobArtifactReques
     if (h.kind() != "checkpoint" && h.kind() != "result" && h.kind() != "log")
       return absl::InvalidArgumentError(absl::StrCat("header.kind '", h.kind(), "' is not checkpoint, result or log"));
     AR_RETURN_IF_ERROR(check_name(h.name(), "header.name"));
-    if (!is_sha256_hex(h.sha256())) return absl::InvalidArgumentError("header.sha256 is required (64 hex digits)");
+    if (!io::is_sha256_hex(h.sha256())) return absl::InvalidArgumentError("header.sha256 is required (64 hex digits)");
     header_ = h;
     expected_sha256_ = h.sha256();
     return open_writer(h.total_bytes());

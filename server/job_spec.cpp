@@ -41,9 +41,14 @@ absl::Status validate_submit(const v1::SubmitJobRequest& request, JobStore& stor
                                                        "' (known: ", absl::StrJoin(names, ", "), ")"));
       if (!train.dataset_id().empty()) AR_RETURN_IF_ERROR(check_dataset(train.dataset_id(), "spec.train.dataset_id", store));
       if (!train.config_json().empty()) {
-        const nlohmann::json config = nlohmann::json::parse(train.config_json(), nullptr, false);
+        nlohmann::json config = nlohmann::json::parse(train.config_json(), nullptr, false);
         if (config.is_discarded() || !config.is_object())
           return absl::InvalidArgumentError("spec.train.config_json: not a JSON object");
+        if (config.contains("data") && !config["data"].is_object())
+          return absl::InvalidArgumentError("spec.train.config_json: data: expected an object");
+        // The worker always sets data.paths to the job's dataset (worker/train_job.cpp), so
+        // the config is checked with a stand-in path, not rejected for naming none.
+        config["data"]["paths"] = nlohmann::json::array({"<dataset>"});
         absl::StatusOr<train::TrainConfig> parsed = train::parse_train_config(config);
         if (!parsed.ok())
           return absl::InvalidArgumentError(absl::StrCat("spec.train.config_json: ", parsed.status().message()));

@@ -42,7 +42,7 @@ absl::Status ModelCatalog::load(const fs::path& models_dir) {
     std::error_code ec;
     if (!checkpoint.empty() && fs::is_regular_file(checkpoint, ec)) {
       AR_ASSIGN_OR_RETURN(std::string bytes, read_file(checkpoint));
-      const std::string sha = sha256_hex(bytes);
+      const std::string sha = io::sha256_hex(bytes);
       const std::string file_name = name + ".ckpt";
       AR_ASSIGN_OR_RETURN(std::optional<v1::Artifact> existing, store_.find_artifact("checkpoint", file_name, sha));
       if (!existing) {

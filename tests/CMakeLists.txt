@@ -10,7 +10,11 @@ function(autorig_test name label)
   target_compile_definitions(${name} PRIVATE
     AUTORIG_FIXTURE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fixtures"
     AUTORIG_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
-  gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 120)
+  set(serial)
+  if(label STREQUAL "integration" OR label STREQUAL "mpi")
+    set(serial RUN_SERIAL TRUE)  # they start processes sized to all the cores
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS ${label} ${serial} DISCOVERY_TIMEOUT 120)
 endfunction()
 
 include(nn/tests.cmake)
@@ -26,7 +30,9 @@ include(synth/tests.cmake)
 include(mesh/import_tests.cmake)
 include(rig/name_maps_tests.cmake)
 include(fuzz/fuzz.cmake)
-include(predict/predict.cmake)
 include(train/train.cmake)
 include(worker/worker.cmake)
+include(predict/predict.cmake)
 include(server/server.cmake)
+include(client/client.cmake)
+include(integration/integration.cmake)

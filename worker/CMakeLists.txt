@@ -1,6 +1,5 @@
 # rig-worker: the MPI Communicator, lease client, predict and train runners.
 find_package(MPI REQUIRED COMPONENTS CXX)
-find_package(OpenSSL REQUIRED)
 find_package(spdlog REQUIRED)
 
 # autorig_mpi: core/train/communicator.h over MPI, for rig-worker, rig-train and the tests.
@@ -17,7 +16,6 @@ add_library(autorig_worker
   predict_response.cpp
   predict_runner.cpp
   model_cache.cpp
-  sha256.cpp
   server_link.cpp
   artifact_client.cpp
   lease_monitor.cpp
@@ -30,7 +28,7 @@ add_library(autorig::worker ALIAS autorig_worker)
 target_include_directories(autorig_worker PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(autorig_worker
   PUBLIC autorig::core autorig::proto spdlog::spdlog
-  PRIVATE OpenSSL::Crypto autorig::warnings)
+  PRIVATE autorig::warnings)
 
 add_executable(rig-worker rig_worker.cpp)
 target_link_libraries(rig-worker PRIVATE autorig::worker autorig::mpi autorig::warnings)

@@ -1,7 +1,7 @@
 #include "worker/status_text.h"
 #include "worker/artifact_client.h"
 
-#include "worker/sha256.h"
+#include "core/io/sha256.h"
 
 #include <absl/strings/ascii.h>
 #include <absl/strings/str_cat.h>
@@ -74,7 +74,7 @@ absl::StatusOr<std::string> ArtifactClient::fetch(const std::string& artifact_id
 
   v1::Artifact artifact;
   bool have_header = false;
-  Sha256 hash;
+  io::Sha256 hash;
   std::uint64_t received = 0;
   Backoff backoff(std::chrono::milliseconds(100), std::chrono::milliseconds(5'000));
   const auto t0 = std::chrono::steady_clock::now();
@@ -155,7 +155,7 @@ absl::StatusOr<v1::Artifact> ArtifactClient::upload(const v1::JobArtifactHeader&
   {
     std::ifstream in(path, std::ios::binary);
     if (!in) return absl::NotFoundError(absl::StrCat("cannot read ", path));
-    Sha256 hash;
+    io::Sha256 hash;
     std::string buffer(kChunk, '\0');
     std::uint64_t total = 0;
     while (in) {

@@ -3,7 +3,7 @@
 
 #include "core/train/trainer.h"
 #include "worker/command.h"
-#include "worker/sha256.h"
+#include "core/io/sha256.h"
 
 #include <absl/strings/str_cat.h>
 #include <spdlog/spdlog.h>
@@ -213,7 +213,7 @@ void TrainRunner::run_lease(const v1::JobLease& lease, JobContext& ctx) {
     std::string name = described ? described->name() : spec.dataset_id();
     absl::StatusOr<std::string> bytes = read_file(archive);
     if (!bytes.ok()) return fail(std::string(bytes.status().message()));
-    if (sha.empty()) sha = sha256_hex(*bytes);
+    if (sha.empty()) sha = io::sha256_hex(*bytes);
     plan["dataset"] = {{"key", sha}, {"name", name}};
     const fs::path dir = fs::path(options_.cache_dir) / "datasets" / sha;
     if (absl::Status s = stage_into(*bytes, name, dir, options_.unpack); !s.ok())

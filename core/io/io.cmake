@@ -1,3 +1,4 @@
 # io
 target_sources(autorig_core PRIVATE io/npy.cpp)
 target_sources(autorig_core PRIVATE io/npz_writer.cpp)  # npz archives, competition files
+target_sources(autorig_core PRIVATE io/sha256.cpp)  # artifact checksums (OpenSSL)

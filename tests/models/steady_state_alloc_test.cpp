@@ -60,8 +60,8 @@ TEST_P(SteadyState, InferenceForwardAllocatesNothing) {
 }
 
 INSTANTIATE_TEST_SUITE_P(AllModels, SteadyState, ::testing::ValuesIn(model_names()),
-                         [](const auto& info) {
-                           std::string s = info.param;
+                         [](const auto& param_info) {
+                           std::string s = param_info.param;
                            for (char& ch : s) if (ch == '-') ch = '_';
                            return s;
                          });

@@ -12,14 +12,14 @@ namespace {
 using testing::TempDir;
 
 TEST(Sha256Test, KnownDigests) {
-  EXPECT_EQ(sha256_hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
-  EXPECT_EQ(sha256_hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
-  Sha256 incremental;
+  EXPECT_EQ(io::sha256_hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  EXPECT_EQ(io::sha256_hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  io::Sha256 incremental;
   incremental.update("a");
   incremental.update("bc");
-  EXPECT_EQ(incremental.hex_digest(), sha256_hex("abc"));
-  EXPECT_TRUE(is_sha256_hex(sha256_hex("x")));
-  EXPECT_FALSE(is_sha256_hex("abc"));
+  EXPECT_EQ(incremental.hex_digest(), io::sha256_hex("abc"));
+  EXPECT_TRUE(io::is_sha256_hex(io::sha256_hex("x")));
+  EXPECT_FALSE(io::is_sha256_hex("abc"));
 }
 
 TEST(ArtifactFilesTest, WritesAtomicallyWithChecksum) {
@@ -34,7 +34,7 @@ TEST(ArtifactFilesTest, WritesAtomicallyWithChecksum) {
   auto written = (*writer)->commit();
   ASSERT_TRUE(written.ok());
   EXPECT_EQ(written->bytes, 11u);
-  EXPECT_EQ(written->sha256, sha256_hex("hello world"));
+  EXPECT_EQ(written->sha256, io::sha256_hex("hello world"));
   auto check = (*files)->checksum("art-1");
   ASSERT_TRUE(check.ok());
   EXPECT_EQ(check->sha256, written->sha256);

@@ -28,6 +28,13 @@ class JobSpecTest : public ::testing::Test {
 
 TEST_F(JobSpecTest, AcceptsAPlainTrainingSpec) { EXPECT_TRUE(check(train()).ok()); }
 
+TEST_F(JobSpecTest, AcceptsAConfigThatLeavesTheDataToTheWorker) {
+  // The worker fills data.paths with the job's dataset, so a config need not name any.
+  const absl::Status leaves_data = check(train(R"({"epochs": 2, "data": {"points": 256, "vertex_samples": 128}, "model": {"fuse": 64}})"));
+  EXPECT_TRUE(leaves_data.ok()) << leaves_data;
+  EXPECT_EQ(check(train(R"({"data": 3})")).code(), absl::StatusCode::kInvalidArgument);
+}
+
 TEST_F(JobSpecTest, RejectsWithTheFieldNamed) {
   auto r = train();
   r.clear_idempotency_key();

@@ -37,7 +37,7 @@ TEST_F(ModelCatalogTest, BuiltinsReferToCheckpointFilesOnceAndServeTheDefaults) 
   EXPECT_TRUE(serving.skin_artifact_id.empty());  // no ptcnn-skin.ckpt
   auto artifact = store_->artifact(serving.skeleton_artifact_id);
   ASSERT_TRUE(artifact.ok());
-  EXPECT_EQ(artifact->sha256(), sha256_hex("trained weights"));
+  EXPECT_EQ(artifact->sha256(), io::sha256_hex("trained weights"));
   EXPECT_EQ(files_->checksum(artifact->id())->sha256, artifact->sha256());
 
   ModelCatalog again(*store_, *files_, ids_);  // a restart: the same artifact, no copy

@@ -5,7 +5,7 @@
 #include "autorig/v1/worker_service.grpc.pb.h"
 #include "server/job_store.h"
 #include "server/server.h"
-#include "server/sha256.h"
+#include "core/io/sha256.h"
 #include "server/work_dispatcher.h"
 #include "tests/server/self_signed.h"
 #include "tests/server/test_dirs.h"
@@ -528,7 +528,7 @@ TEST_F(ServerIntegrationTest, TrainingJobLeaseEventsWatchResumeAndFinish) {
     header.mutable_header()->set_kind("checkpoint");
     header.mutable_header()->set_name("epoch-1.ckpt");
     header.mutable_header()->set_total_bytes(checkpoint.size());
-    header.mutable_header()->set_sha256(sha256_hex(checkpoint));
+    header.mutable_header()->set_sha256(io::sha256_hex(checkpoint));
     header.mutable_header()->set_epoch(1);
     header.mutable_header()->set_step(3);
     ASSERT_TRUE(writer->Write(header));
@@ -541,7 +541,7 @@ TEST_F(ServerIntegrationTest, TrainingJobLeaseEventsWatchResumeAndFinish) {
     const grpc::Status status = writer->Finish();
     ASSERT_TRUE(status.ok()) << status.error_message();
     artifact = uploaded.artifact();
-    EXPECT_EQ(artifact.sha256(), sha256_hex(checkpoint));
+    EXPECT_EQ(artifact.sha256(), io::sha256_hex(checkpoint));
     EXPECT_EQ(artifact.job_id(), job_id);
   }
   {
@@ -620,7 +620,7 @@ TEST_F(ServerIntegrationTest, TrainingJobLeaseEventsWatchResumeAndFinish) {
     bool first_chunk = true;
     while (reader->Read(&chunk)) {
       if (first_chunk) {
-        EXPECT_EQ(chunk.artifact().sha256(), sha256_hex(checkpoint));
+        EXPECT_EQ(chunk.artifact().sha256(), io::sha256_hex(checkpoint));
       }
       first_chunk = false;
       bytes += chunk.data();
@@ -653,7 +653,7 @@ TEST_F(ServerIntegrationTest, ASilentPoolLosesItsLeaseAndTheJobResumesFromItsChe
     header.mutable_header()->set_kind("checkpoint");
     header.mutable_header()->set_name("step-5.ckpt");
     header.mutable_header()->set_total_bytes(checkpoint.size());
-    header.mutable_header()->set_sha256(sha256_hex(checkpoint));
+    header.mutable_header()->set_sha256(io::sha256_hex(checkpoint));
     writer->Write(header);
     v1::UploadJobArtifactRequest chunk;
     chunk.set_chunk(checkpoint);

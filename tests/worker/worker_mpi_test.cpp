@@ -11,7 +11,7 @@
 #include "core/train/trainer.h"
 #include "tests/train/tiny_config.h"
 #include "core/rig/skeleton.h"
-#include "worker/sha256.h"
+#include "core/io/sha256.h"
 
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
@@ -91,7 +91,7 @@ class FakeWorkerService final : public v1::WorkerService::Service {
     for (const std::string& lease : request->lease_ids()) {
       heartbeat_leases_.insert(lease);
       if (cancel_.contains(lease)) response->add_cancel_lease_ids(lease);
-      if (lost_.contains(lease)) response->add_lost_lease_ids(lease);
+      if (lost_.contains(lease)) response->add_lost_lease_ids(lease), reported_lost_.insert(lease);
     }
     cv_.notify_all();
     return grpc::Status::OK;
@@ -125,7 +125,7 @@ class FakeWorkerService final : public v1::WorkerService::Service {
         chunk.mutable_artifact()->set_id(request->artifact_id());
         chunk.mutable_artifact()->set_name(request->artifact_id() + ".bin");
         chunk.mutable_artifact()->set_bytes(bytes.size());
-        chunk.mutable_artifact()->set_sha256(sha256_hex(bytes));
+        chunk.mutable_artifact()->set_sha256(io::sha256_hex(bytes));
       }
       chunk.set_offset(at);
       chunk.set_data(bytes.substr(at, kChunk));
@@ -147,9 +147,11 @@ class FakeWorkerService final : public v1::WorkerService::Service {
     const v1::JobArtifactHeader header = message.header();
     std::string bytes;
     while (reader->Read(&message)) bytes += message.chunk();
-    if (bytes.size() != header.total_bytes() || sha256_hex(bytes) != header.sha256())
+    if (bytes.size() != header.total_bytes() || io::sha256_hex(bytes) != header.sha256())
       return {grpc::StatusCode::DATA_LOSS, "size or sha256 mismatch"};
     std::lock_guard lock(mu_);
+    // Fenced like rig-server: once a lease is lost, its uploads change nothing.
+    if (reported_lost_.contains(header.lease_id())) return {grpc::StatusCode::ABORTED, "lease lost"};
     uploads_.push_back(header);
     response->mutable_artifact()->set_id("ck-" + std::to_string(uploads_.size()));
     response->mutable_artifact()->set_kind(header.kind());
@@ -182,6 +184,7 @@ class FakeWorkerService final : public v1::WorkerService::Service {
   std::deque<v1::PullWorkResponse> work_;
   std::map<std::string, std::string> artifacts_;
   std::set<std::string> cancel_, lost_, heartbeat_leases_;
+  std::set<std::string> reported_lost_;  // lost_ leases a heartbeat has reported
   int pulls_ = 0, pulls_refusing_jobs_ = 0, heartbeats_ = 0, fetches_ = 0;
   v1::RegisterRequest registration_;
   std::vector<v1::CompletePredictRequest> completed_;
@@ -488,9 +491,11 @@ TEST(RigWorkerMpi, TrainJobsSucceedCancelResumeAndLoseTheirLease) {
   // described by the server with the same sha256.
   EXPECT_EQ(service.downloads_["ds-1"], 1);
 
-  // The lost lease: no checkpoint, no FinishJob (the three above are leases 1, 2, 3).
-  EXPECT_TRUE(service.heartbeat_leases_.contains("lease-4"));
-  for (const v1::JobArtifactHeader& h : service.uploads_) EXPECT_NE(h.lease_id(), "lease-4");
+  // The lost lease: reported by a heartbeat, then no FinishJob (the three above are leases
+  // 1, 2, 3); checkpoints written before the report may have been accepted, later ones are
+  // fenced by the service.
+  EXPECT_TRUE(service.reported_lost_.contains("lease-4"));
+  for (const v1::FinishJobRequest& f : service.finished_) EXPECT_NE(f.lease_id(), "lease-4");
   EXPECT_NE(worker_log.find("event=job_abandoned job=job-4 lease=lease-4 reason=lease_lost"), std::string::npos)
       << worker_log;
   EXPECT_NE(worker_log.find("event=artifact_cached artifact=ds-1"), std::string::npos) << worker_log;

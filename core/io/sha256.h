@@ -1,15 +1,18 @@
-// Incremental SHA-256 through OpenSSL's EVP interface; hex digests are lowercase.
+// SHA-256 (OpenSSL's EVP interface), hex digests in lowercase: the checksum of every
+// artifact (Artifact.sha256, DatasetHeader.sha256) on the server, the worker and the client.
 #pragma once
+
+#include <absl/status/statusor.h>
 
 #include <memory>
 #include <string>
 #include <string_view>
 
-namespace autorig::server {
+namespace autorig::io {
 
 class Sha256 {
  public:
-  Sha256();
+  Sha256();  // throws std::runtime_error if OpenSSL cannot set up the digest
   ~Sha256();
   Sha256(const Sha256&) = delete;
   Sha256& operator=(const Sha256&) = delete;
@@ -23,8 +26,9 @@ class Sha256 {
 };
 
 std::string sha256_hex(std::string_view bytes);
-
+// The digest of a file, read in 1 MiB pieces; NotFound / DataLoss naming the file.
+absl::StatusOr<std::string> sha256_file(const std::string& path);
 // 64 lowercase or uppercase hex digits.
 bool is_sha256_hex(std::string_view text);
 
-}  // namespace autorig::server
+}  // namespace autorig::io

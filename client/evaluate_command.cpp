@@ -1,0 +1,179 @@
+#include "client/evaluate_command.h"
+
+#include "core/models/model.h"
+#include "core/nn/checkpoint.h"
+#include "core/nn/thread_pool.h"
+#include "core/rig/skeleton.h"
+#include "core/train/dataset.h"
+#include "core/train/trainer.h"
+#include "core/train/validation.h"
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <stdexcept>
+#include <thread>
+
+namespace autorig::client {
+namespace {
+
+using nn::Index;
+using nn::Mat;
+
+// The mean training skeleton, the same for every input.
+class TemplateSkeleton final : public models::SkeletonModel<float> {
+ public:
+  explicit TemplateSkeleton(const rig::JointMatrix& mean) : SkeletonModel<float>(models::ModelConfig{}), mean_(mean) {}
+  const Mat<float>& forward(const Mat<float>&, Index batch, nn::Mode) override {
+    out_.resize(3, batch * rig::kNumJoints);  // 3 × (B·J)
+    for (Index b = 0; b < batch; ++b) out_.middleCols(b * rig::kNumJoints, rig::kNumJoints) = mean_;
+    return out_;
+  }
+  void backward(const Mat<float>&) override { throw std::logic_error("TemplateSkeleton has no backward"); }
+
+ private:
+  rig::JointMatrix mean_;
+  Mat<float> out_;
+};
+
+// Each point bound to the joint whose bone (segment to each child; the joint itself for a
+// leaf) is nearest.
+class NearestBoneSkin final : public models::SkinModel<float> {
+ public:
+  NearestBoneSkin() : SkinModel<float>(models::ModelConfig{}) {}
+  const Mat<float>& forward(const Mat<float>& points, const Mat<float>& joints, Index batch, nn::Mode) override {
+    const Index J = rig::kNumJoints, N = points.cols() / batch;
+    out_.setZero(J, points.cols());  // J × (B·N)
+    for (Index b = 0; b < batch; ++b) {
+      const auto jb = joints.middleCols(b * J, J);
+      for (Index n = 0; n < N; ++n) {
+        const Eigen::Vector3f p = points.col(b * N + n);
+        float best = std::numeric_limits<float>::infinity();
+        Index arg = 0;
+        for (Index j = 0; j < J; ++j) {
+          bool leaf = true;
+          for (Index c = 0; c < J; ++c) {
+            if (rig::kParents[static_cast<std::size_t>(c)] != j) continue;
+            leaf = false;
+            const Eigen::Vector3f a = jb.col(j), ab = jb.col(c) - a;
+            const float t = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-12f), 0.0f, 1.0f);
+            const float d = (a + t * ab - p).squaredNorm();
+            if (d < best) best = d, arg = j;
+          }
+          if (leaf) {
+            const float d = (jb.col(j) - p).squaredNorm();
+            if (d < best) best = d, arg = j;
+          }
+        }
+        out_(arg, b * N + n) = 1;
+      }
+    }
+    return out_;
+  }
+  const Mat<float>& backward(const Mat<float>&) override { throw std::logic_error("NearestBoneSkin has no backward"); }
+
+ private:
+  Mat<float> out_;
+};
+
+template <class M>
+std::unique_ptr<M> load(const std::string& path) {
+  auto data = nn::load_checkpoint(path);
+  if (!data.ok()) throw std::runtime_error(std::string(data.status().message()));
+  models::ModelConfig config;
+  from_json(data->model_config, config);
+  std::unique_ptr<M> model;
+  if constexpr (std::is_same_v<M, models::SkeletonModel<float>>)
+    model = models::make_skeleton_model<float>(config);
+  else
+    model = models::make_skin_model<float>(config);
+  if (auto st = nn::restore_into(*data, model->params()); !st.ok())
+    throw std::runtime_error(path + ": " + std::string(st.message()));
+  return model;
+}
+
+}  // namespace
+
+nlohmann::json evaluate(const EvaluateOptions& o) {
+  if (o.config_path.empty() || (o.skeleton_path.empty() && !o.use_template))
+    throw std::invalid_argument("evaluate: needs --config and --skeleton (or --template)");
+  const std::string& config_path = o.config_path;
+  const double repose = o.repose_deg;
+  const bool use_template = o.use_template;
+  std::ifstream in(config_path);
+  if (!in) throw std::invalid_argument("evaluate: cannot read " + config_path);
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  if (j.is_discarded()) throw std::invalid_argument("evaluate: " + config_path + " is not JSON");
+  auto config = train::parse_train_config(j);
+  if (!config.ok()) throw std::invalid_argument("evaluate: " + std::string(config.status().message()));
+  config->validation.repose_angle_deg = repose;
+
+  nn::ThreadPool pool(std::max(1, o.threads));
+  auto data = train::load_dataset(config->data, &pool);
+  if (!data.ok()) throw std::runtime_error("evaluate: " + std::string(data.status().message()));
+  const auto samples = train::make_validation_samples(data->validation, *config);
+
+  std::unique_ptr<models::SkeletonModel<float>> skeleton;
+  std::unique_ptr<models::SkinModel<float>> skin;
+  if (use_template) {
+    // The mean of the real training characters (of all, when there are only synthetic ones).
+    rig::JointMatrix mean = rig::JointMatrix::Zero();
+    const bool any_real = data->real_train > 0;
+    int count = 0;
+    for (const auto& c : data->train)
+      if (!c.synthetic || !any_real) mean += c.joints, ++count;
+    if (count == 0) throw std::runtime_error("evaluate: no training character for the template");
+    skeleton = std::make_unique<TemplateSkeleton>(mean / static_cast<float>(count));
+    skin = std::make_unique<NearestBoneSkin>();
+  } else {
+    skeleton = load<models::SkeletonModel<float>>(o.skeleton_path);
+    if (!o.skin_path.empty()) skin = load<models::SkinModel<float>>(o.skin_path);
+  }
+  if (skeleton) skeleton->params().set_pool(&pool);
+  if (skin) skin->params().set_pool(&pool);
+  train::SingleProcessCommunicator comm;
+  const auto mode = skin ? train::TrainMode::kEndToEnd : train::TrainMode::kSkeleton;
+  const auto metrics =
+      train::validate(samples, {skeleton.get(), skin.get(), nullptr}, mode, config->validation, comm);
+  return {{"config", config_path},
+          {"models", use_template ? nlohmann::json("template") : nlohmann::json({o.skeleton_path, o.skin_path})},
+          {"repose_deg", repose},
+          {"characters", static_cast<std::int64_t>(samples.size())},
+          {"metrics", metrics}};
+}
+
+int run_evaluate(const std::vector<std::string>& args) {
+  EvaluateOptions o;
+  o.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  bool json_out = false;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const auto value = [&]() -> const std::string& {
+      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
+      return args[++i];
+    };
+    if (args[i] == "--config") o.config_path = value();
+    else if (args[i] == "--skeleton") o.skeleton_path = value();
+    else if (args[i] == "--skin") o.skin_path = value();
+    else if (args[i] == "--repose") o.repose_deg = std::stod(value());
+    else if (args[i] == "--threads") o.threads = std::stoi(value());
+    else if (args[i] == "--template") o.use_template = true;
+    else if (args[i] == "--json") json_out = true;
+    else throw std::invalid_argument("evaluate: unknown option " + args[i]);
+  }
+  const nlohmann::json out = evaluate(o);
+  if (json_out) {
+    std::printf("%s\n", out.dump(2).c_str());
+    return 0;
+  }
+  std::printf("%d validation characters, %s, %s\n", out["characters"].get<int>(),
+              o.repose_deg > 0 ? ("re-posed " + std::to_string(o.repose_deg) + " deg").c_str() : "at rest",
+              o.use_template ? "template floor" : "checkpoints");
+  for (const auto& [k, v] : out["metrics"].items()) std::printf("  %-28s %.5f\n", k.c_str(), v.get<double>());
+  return 0;
+}
+
+}  // namespace autorig::client

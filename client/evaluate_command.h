@@ -1,0 +1,35 @@
+// `rigctl evaluate`: the validation identities of a training config scored with the
+// trainer's own validation (core/train/validation.h: j2j, skin_l1, vertex_loss), at rest or
+// re-posed, for trained checkpoints or for the template floor.
+//
+//   rigctl evaluate --config TRAIN.json --skeleton SKEL.ckpt [--skin SKIN.ckpt]
+//                   [--repose DEG] [--threads N] [--json]
+//   rigctl evaluate --config TRAIN.json --template [--repose DEG] [--json]
+//
+// --template: the mean training skeleton (normalized) for every character, and each point
+// bound wholly to the joint of its nearest bone segment — what a network must beat.
+// --repose DEG: every validation character deformed by its own rig under a fixed-seed random
+// pose of up to DEG per joint, root upright (validation.repose_angle_deg).
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <vector>
+
+namespace autorig::client {
+
+struct EvaluateOptions {
+  std::string config_path, skeleton_path, skin_path;
+  bool use_template = false;
+  double repose_deg = 0;
+  int threads = 1;
+};
+
+// {"config", "models", "repose_deg", "characters", "metrics": {name: value}}.  Throws
+// std::invalid_argument / std::runtime_error with the reason.
+nlohmann::json evaluate(const EvaluateOptions& options);
+
+int run_evaluate(const std::vector<std::string>& args);
+
+}  // namespace autorig::client

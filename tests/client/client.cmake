@@ -1,0 +1,10 @@
+# rigctl's own tests.
+# rigctl's client layer against an in-process fake RigService whose streams break on
+# purpose (unit: about a second).
+autorig_test(client_service_test unit client/service_client_test.cpp)
+target_link_libraries(client_service_test PRIVATE autorig::client_service autorig::proto)
+
+# rigctl evaluate and export-model, compiled in-process (unit: seconds, synthetic data).
+autorig_test(evaluate_command_test unit client/evaluate_test.cpp
+  ${PROJECT_SOURCE_DIR}/client/evaluate_command.cpp ${PROJECT_SOURCE_DIR}/client/export_model_command.cpp)
+target_link_libraries(evaluate_command_test PRIVATE autorig::client_service)  # spdlog
