@@ -78,7 +78,7 @@ class CommandError : public std::runtime_error {
 // The exit status of a gRPC status code (table above).
 int exit_code_for(grpc::StatusCode code);
 // "INVALID_ARGUMENT", "UNAVAILABLE", …
-const char* status_code_name(grpc::StatusCode code);
+std::string status_code_name(grpc::StatusCode code);
 // The server's message plus what to do about it: `what` names the call ("Predict a.glb").
 std::string describe_status(const grpc::Status& status, const std::string& what,
                             const ConnectionOptions& options);
