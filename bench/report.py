@@ -74,7 +74,7 @@ def main():
         if not key.startswith("sgemm:"):
             continue
         shape, impl = key.split(":")[1], key.split(":")[2]
-        label = {"eigen": "Eigen `noalias() = a*b`", "engine": "ours nn::gemm (OpenBLAS)",
+        label = {"eigen": "Eigen `noalias() = a*b`", "engine": "ours nn::gemm (Eigen kernels, engine pool)",
                  "torch": "torch.mm"}.get(impl, impl)
         if "median_ms" not in r:
             out.append(f"| {shape.replace(' ', '×')} | {label} | – | error | – | – |")
