@@ -4,6 +4,7 @@
 
 #include "core/nn/checkpoint.h"
 #include "core/synth/humanoid.h"
+#include "tests/models/tiny_model.h"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -12,24 +13,6 @@
 
 namespace autorig::predict {
 namespace {
-
-models::ModelConfig tiny(const std::string& name) {
-  models::ModelConfig c;
-  c.model = name;
-  c.seed = 11;
-  c.stem = 8;
-  c.local1 = 16;
-  c.local2 = 16;
-  c.npoint1 = 64;
-  c.npoint2 = 32;
-  c.nsample = 8;
-  c.heads = 2;
-  c.head_hidden = 16;
-  c.fuse = 32;
-  c.skin_feat = 16;
-  c.skin_hidden = 16;
-  return c;
-}
 
 RiggerOptions small_cloud() {
   RiggerOptions o;
@@ -40,8 +23,8 @@ RiggerOptions small_cloud() {
 
 std::unique_ptr<Rigger> make_rigger(bool with_skeleton = true) {
   return std::make_unique<Rigger>(
-      with_skeleton ? models::make_skeleton_model<float>(tiny("ptcnn-skeleton")) : nullptr,
-      models::make_skin_model<float>(tiny("ptcnn-skin")), nullptr, small_cloud());
+      with_skeleton ? models::make_skeleton_model<float>(testing::tiny_model("ptcnn-skeleton")) : nullptr,
+      models::make_skin_model<float>(testing::tiny_model("ptcnn-skin")), nullptr, small_cloud());
 }
 
 class RiggerTest : public ::testing::Test {

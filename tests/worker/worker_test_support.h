@@ -5,6 +5,7 @@
 #include "core/mesh/asset.h"
 #include "core/models/model.h"
 #include "core/nn/checkpoint.h"
+#include "tests/models/tiny_model.h"
 
 #include <nlohmann/json.hpp>
 
@@ -55,24 +56,7 @@ inline v1::MeshArrays to_arrays(const mesh::RiggedAsset& a) {
   return m;
 }
 
-// Reduced widths: fast, and enough to exercise every layer.
-inline models::ModelConfig tiny_model(const std::string& name, std::uint64_t seed = 11) {
-  models::ModelConfig c;
-  c.model = name;
-  c.seed = seed;
-  c.stem = 8;
-  c.local1 = 16;
-  c.local2 = 16;
-  c.npoint1 = 64;
-  c.npoint2 = 32;
-  c.nsample = 8;
-  c.heads = 2;
-  c.head_hidden = 16;
-  c.fuse = 32;
-  c.skin_feat = 16;
-  c.skin_hidden = 16;
-  return c;
-}
+using autorig::testing::tiny_model;  // tests/models/tiny_model.h
 
 inline void write_checkpoint(const std::string& path, const models::ModelConfig& config) {
   nn::CheckpointData data;
