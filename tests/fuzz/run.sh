@@ -33,7 +33,9 @@ rm -rf "$seeds"
 data="$root/../shared/data"
 if [[ -d "$data" ]]; then  # real files too, when the shared data is beside the checkout
   cp "$data/kaykit-manny/manny_med_mod.gltf" "$seeds/gltf/" 2>/dev/null || true
-  find "$data/valid" -name '*.glb' 2>/dev/null | sort | head -n 2 | xargs -r cp -t "$seeds/gltf/"
+  # No `| head` here: under pipefail, the writer it cuts off dies of SIGPIPE and fails the run.
+  mapfile -t avatars < <(find "$data/valid" -name '*.glb' 2>/dev/null | sort)
+  if ((${#avatars[@]})); then cp -t "$seeds/gltf/" "${avatars[@]:0:2}"; fi
 fi
 
 declare -A seed_dir=([fuzz_gltf]=gltf [fuzz_npz]=npz [fuzz_npy]=npy [fuzz_obj]=obj)
