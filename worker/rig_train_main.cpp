@@ -1,6 +1,6 @@
 // rig-train: the trainer as a standalone program, one process per rank.
 //
-//   rig-train --config FILE.json --out DIR [--resume CKPT] [--threads N]
+//   rig-train --config FILE.json --out DIR [--resume CKPT] [--threads N] [--set KEY=VALUE ...]
 //   mpirun -np 2 rig-train --config FILE.json --out DIR          (data parallel)
 //
 // Every rank reads the config and the data; rank 0 writes DIR (checkpoints, metrics.jsonl,
@@ -19,6 +19,9 @@
 #include <fstream>
 #include <iostream>
 #include <sstream>
+#include <string_view>
+#include <utility>
+#include <vector>
 #include <thread>
 
 namespace {
@@ -29,12 +32,15 @@ volatile std::sig_atomic_t g_stop = 0;
 extern "C" void on_signal(int) { g_stop = 1; }
 
 constexpr const char* kUsage =
-    "usage: rig-train --config FILE.json --out DIR [--resume CKPT] [--threads N]\n";
+    "usage: rig-train --config FILE.json --out DIR [--resume CKPT] [--threads N] [--set KEY=VALUE ...]\n"
+    "  --set  overrides one config key before parsing, dotted for nested keys; VALUE is JSON,\n"
+    "         else a string (--set epochs=10 --set optim.lr=5e-4 --set skeleton_checkpoint=runs/a/best.ckpt)\n";
 
 struct Args {
   std::string config, out;
   std::optional<std::string> resume;
   int threads = 0;  // 0 = cores / local ranks
+  std::vector<std::pair<std::string, std::string>> overrides;  // --set KEY=VALUE, in order
 };
 
 absl::StatusOr<Args> parse_args(int argc, char** argv) {
@@ -52,11 +58,33 @@ absl::StatusOr<Args> parse_args(int argc, char** argv) {
     else if (k == "--threads" && (v = value()).ok()) {
       a.threads = std::atoi(v->c_str());
       if (a.threads < 1) return absl::InvalidArgumentError("--threads must be >= 1");
+    } else if (k == "--set" && (v = value()).ok()) {
+      const auto eq = v->find('=');
+      if (eq == std::string::npos || eq == 0) return absl::InvalidArgumentError("--set needs KEY=VALUE, got " + *v);
+      a.overrides.emplace_back(v->substr(0, eq), v->substr(eq + 1));
     } else if (!v.ok()) return v.status();
     else return absl::InvalidArgumentError("unknown argument " + k);
   }
   if (a.config.empty() || a.out.empty()) return absl::InvalidArgumentError("--config and --out are required");
   return a;
+}
+
+// Applies `--set a.b=VALUE` to the config JSON: VALUE parsed as JSON, else taken as a string.  The
+// config parser then checks the result like any other key (unknown keys are errors there).
+absl::Status apply_override(nlohmann::json& j, const std::string& key, const std::string& value) {
+  nlohmann::json* node = &j;
+  std::string_view rest = key;
+  while (true) {
+    const auto dot = rest.find('.');
+    const std::string part(rest.substr(0, dot));
+    if (part.empty()) return absl::InvalidArgumentError("--set " + key + ": empty key part");
+    if (!node->is_object()) return absl::InvalidArgumentError("--set " + key + ": " + part + " is not inside an object");
+    node = &(*node)[part];
+    if (dot == std::string_view::npos) break;
+    rest.remove_prefix(dot + 1);
+  }
+  *node = nlohmann::json::accept(value) ? nlohmann::json::parse(value) : nlohmann::json(value);
+  return absl::OkStatus();
 }
 
 std::string format_values(const std::map<std::string, double>& values) {
@@ -112,6 +140,12 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     if (comm.rank() == 0) spdlog::error("event=config_error file={} error=\"{}\"", args->config, e.what());
     return 65;
+  }
+  for (const auto& [key, value] : args->overrides) {
+    if (auto s = apply_override(j, key, value); !s.ok()) {
+      if (comm.rank() == 0) std::cerr << s.message() << "\n" << kUsage;
+      return 64;
+    }
   }
   auto config = train::parse_train_config(j);
   if (!config.ok()) {
