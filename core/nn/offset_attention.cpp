@@ -2,9 +2,11 @@
 
 #include "core/nn/activation.h"
 #include "core/nn/gemm.h"
-#include "core/nn/softmax.h"
+#include "core/nn/thread_pool.h"
 
+#include <algorithm>
 #include <stdexcept>
+#include <utility>
 
 namespace autorig::nn {
 
@@ -21,6 +23,19 @@ OffsetAttention<T>::OffsetAttention(ParamStore<T>& store, const std::string& nam
     throw std::invalid_argument("SA_Layer: channels must be a positive multiple of 4");
 }
 
+namespace {
+
+// Columns [c0, c1) of task t of `tasks` over n columns.
+std::pair<Index, Index> task_columns(int t, int tasks, Index n) {
+  return {n * t / tasks, n * (t + 1) / tasks};
+}
+
+int column_tasks(const ThreadPool* pool, Index n) {
+  return pool == nullptr ? 1 : static_cast<int>(std::min<Index>(pool->threads(), std::max<Index>(1, n / 64)));
+}
+
+}  // namespace
+
 template <class T>
 const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, Index batch,
                                           Mode mode) {
@@ -35,18 +50,34 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
   attn_.resize(static_cast<std::size_t>(batch));
   colsum_.resize(n_, batch);
   xr_.resize(h_.rows(), h_.cols());
+  ThreadPool* pool = store_->pool();
+  const int tasks = column_tasks(pool, n_);
+  partial_.resize(n_, tasks);
   for (Index b = 0; b < batch; ++b) {
-    // Stored transposed, Âᵀ (key j × query i), so the softmax over keys and the column
-    // sums over queries become contiguous per-column and per-row sweeps.
+    // Stored transposed, Aᵀ (key j × query i): the softmax over keys is a sweep down each
+    // column, and the sums over queries (s_j) a sum of columns.
     Mat<T>& at = attn_[static_cast<std::size_t>(b)];
-    matmul(store_->pool(), Op::kT, k.middleCols(b * n_, n_), Op::kN, q.middleCols(b * n_, n_), at);  // energyᵀ
-    softmax_forward<T>(Axis::kRows, at, at);  // over keys j, for each query i
+    matmul(pool, Op::kT, k.middleCols(b * n_, n_), Op::kN, q.middleCols(b * n_, n_), at);  // energyᵀ
+    auto sweep = [&](int t) {
+      const auto [c0, c1] = task_columns(t, tasks, n_);
+      auto part = partial_.col(t);
+      part.setZero();
+      for (Index i = c0; i < c1; ++i) {
+        auto col = at.col(i);
+        const T m = col.maxCoeff();
+        col = (col.array() - m).exp();
+        col /= col.sum();
+        part += col;
+      }
+    };
+    if (tasks == 1) sweep(0);
+    else pool->run(tasks, sweep);
     auto s = colsum_.col(b);
-    s = at.rowwise().sum();
+    s = partial_.rowwise().sum();
     s.array() += T(kColumnEps);
-    at.array().colwise() /= s.array();
     auto xr = xr_.middleCols(b * n_, n_);
-    matmul(store_->pool(), Op::kN, v.middleCols(b * n_, n_), Op::kT, at, xr);
+    matmul(pool, Op::kN, v.middleCols(b * n_, n_), Op::kT, at, xr);  // v · A
+    xr.array().rowwise() /= s.transpose().array();                  // · diag(1/s) = v · Â
   }
   diff_ = h_ - xr_;
   activation_forward<T>(Activation::kReLU, after_norm_.forward(trans_conv_.forward(diff_), mode), r_);
@@ -65,23 +96,45 @@ const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
   dq_.resize(q.rows(), q.cols());
   dk_.resize(k.rows(), k.cols());
   dv_.resize(v.rows(), v.cols());
+  ThreadPool* pool = store_->pool();
+  const int tasks = column_tasks(pool, n_);
+  partial_.resize(n_, tasks);
   for (Index b = 0; b < batch_; ++b) {
-    const Mat<T>& at = attn_[static_cast<std::size_t>(b)];  // Âᵀ
+    const Mat<T>& at = attn_[static_cast<std::size_t>(b)];  // Aᵀ
     const auto s = colsum_.col(b);
     const auto dd_b = dd.middleCols(b * n_, n_);  // d x_r = −dd
+    // dv = dx_r · Âᵀ = (dx_r · diag(1/s)) · Aᵀ
+    scaled_ = dd_b.array().rowwise() / s.transpose().array();
     auto dv = dv_.middleCols(b * n_, n_);
-    matmul(store_->pool(), Op::kN, dd_b, Op::kN, at, dv, T(-1));                             // dv = dx_r · Âᵀ
-    matmul(store_->pool(), Op::kT, dd_b, Op::kN, v.middleCols(b * n_, n_), d_attn_, T(-1));  // dÂᵀ = dx_rᵀ · v
-    // dA(i,j) = (dÂ(i,j) − Σ_k dÂ(k,j)·Â(k,j)) / s_j, here on the transposes (row j).
-    dot_ = (d_attn_.array() * at.array()).rowwise().sum();
-    d_attn_.colwise() -= dot_;
-    d_attn_.array().colwise() /= s.array();
-    a_ = at.array().colwise() * s.array();  // Aᵀ = diag(s)·Âᵀ
-    softmax_backward<T>(Axis::kRows, a_, d_attn_, d_attn_);  // dEᵀ
+    matmul(pool, Op::kN, scaled_, Op::kN, at, dv, T(-1));
+    matmul(pool, Op::kT, dd_b, Op::kN, v.middleCols(b * n_, n_), d_attn_, T(-1));  // dÂᵀ = dx_rᵀ · v
+    // Through the renormalization, Â(i,j) = A(i,j) / s_j (row j of the transposes):
+    //   dA(i,j) = (dÂ(i,j) − dot_j) / s_j,   dot_j = Σ_k dÂ(k,j)·A(k,j) / s_j,
+    // then through the softmax of column i:  dE(j,i) = A(j,i)·(dA(j,i) − Σ_j' dA(j',i)·A(j',i)).
+    auto row_dots = [&](int t) {
+      const auto [c0, c1] = task_columns(t, tasks, n_);
+      auto part = partial_.col(t);
+      part.setZero();
+      for (Index i = c0; i < c1; ++i) part += d_attn_.col(i).cwiseProduct(at.col(i));
+    };
+    if (tasks == 1) row_dots(0);
+    else pool->run(tasks, row_dots);
+    dot_ = partial_.rowwise().sum().cwiseQuotient(s);
+    auto through_softmax = [&](int t) {
+      const auto [c0, c1] = task_columns(t, tasks, n_);
+      for (Index i = c0; i < c1; ++i) {
+        auto g = d_attn_.col(i);
+        g = (g - dot_).cwiseQuotient(s);
+        const T inner = g.dot(at.col(i));
+        g = at.col(i).cwiseProduct((g.array() - inner).matrix());
+      }
+    };
+    if (tasks == 1) through_softmax(0);
+    else pool->run(tasks, through_softmax);
     auto dq = dq_.middleCols(b * n_, n_);
     auto dk = dk_.middleCols(b * n_, n_);
-    matmul(store_->pool(), Op::kN, k.middleCols(b * n_, n_), Op::kN, d_attn_, dq);  // dq = k · dEᵀ
-    matmul(store_->pool(), Op::kN, q.middleCols(b * n_, n_), Op::kT, d_attn_, dk);  // dk = q · dE
+    matmul(pool, Op::kN, k.middleCols(b * n_, n_), Op::kN, d_attn_, dq);  // dq = k · dEᵀ
+    matmul(pool, Op::kN, q.middleCols(b * n_, n_), Op::kT, d_attn_, dk);  // dk = q · dE
   }
   dh_ += q_conv_.backward(dq_);
   dh_ += k_conv_.backward(dk_);

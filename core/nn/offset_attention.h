@@ -7,6 +7,10 @@
 //   out    = h + ReLU(BN(trans_conv(h − x_r)))
 // Batched input x: C × (B·N), xyz: 3 × (B·N); attention runs per sample, the convs and BN
 // over all B·N columns.
+//
+// Â is never formed: x_r = (v · A) · diag(1/s), so the N × N map gets one softmax sweep per
+// sample (column by column, in cache, the column sums s accumulated on the way) instead of
+// three more passes over N² values; the sweeps are split over the pool by columns.
 #pragma once
 
 #include "core/nn/batchnorm.h"
@@ -34,13 +38,15 @@ class OffsetAttention {
   BatchNorm<T> after_norm_;
   Index batch_ = 0, n_ = 0;
   Mat<T> h_;                  // C × (B·N)
-  std::vector<Mat<T>> attn_;  // B of N × N: Âᵀ (row: key j, column: query i)
+  std::vector<Mat<T>> attn_;  // B of N × N: Aᵀ (row: key j, column: query i), before the renormalization
   Mat<T> colsum_;             // N × B: 1e-9 + Σᵢ A(i,j)
+  Mat<T> partial_;            // N × tasks: per-task partial sums over columns
   Mat<T> xr_, diff_, y_;      // C × (B·N)
   Mat<T> r_;                  // C × (B·N): ReLU(BN(trans_conv(h − x_r)))
   // backward scratch
   Mat<T> dh_, dr_, dq_, dk_, dv_;
-  Mat<T> d_attn_, a_;         // N × N
+  Mat<T> d_attn_;             // N × N
+  Mat<T> scaled_;             // C × N: a gradient with column j divided by s_j
   Vec<T> dot_;                // N
 };
 

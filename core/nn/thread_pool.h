@@ -6,7 +6,9 @@
 
 #include <atomic>
 #include <cstdint>
+#include <memory>
 #include <thread>
+#include <type_traits>
 #include <vector>
 
 namespace autorig::nn {
@@ -29,7 +31,9 @@ class ThreadPool {
       for (int t = 0; t < tasks; ++t) fn(t);
       return;
     }
-    dispatch(tasks, &invoke<Fn>, &fn);
+    // Fn may be deduced as an (const) lvalue reference: the trampoline takes the object type.
+    using F = std::remove_reference_t<Fn>;
+    dispatch(tasks, &invoke<F>, const_cast<void*>(static_cast<const void*>(std::addressof(fn))));
   }
 
   static bool inside_task();

@@ -11,6 +11,7 @@
 #include "core/nn/offset_attention.h"
 #include "core/nn/point_transformer_last.h"
 #include "core/nn/pooling.h"
+#include "core/nn/thread_pool.h"
 #include "core/nn/softmax.h"
 #include "tests/gradcheck.h"
 
@@ -127,6 +128,30 @@ TEST_P(Modes, OffsetAttention) {
   const Mode mode = GetParam();
   check_layer(store, x, [&]() -> const M& { return sa.forward(x, xyz, 2, mode); },
               [&](const M& r) { return &sa.backward(r); }, "offset_attention");
+}
+
+// 160 points: the softmax sweeps are split over a 2-thread pool (at least 64 columns a
+// task); the split must not change the outputs or any gradient (the math is checked above).
+TEST_P(Modes, OffsetAttentionOnAPoolEqualsOneThread) {
+  ThreadPool pool(2);
+  const M x = random_matrix(8, 2 * 160, 12);
+  const M xyz = random_matrix(3, 2 * 160, 13);
+  const M dy = random_matrix(8, 2 * 160, 14);
+  M out[2], dx[2], grads[2];
+  for (int pooled = 0; pooled < 2; ++pooled) {
+    ParamStore<double> store;
+    OffsetAttention<double> sa(store, "sa", 8);
+    store.finalize(11);
+    if (pooled) store.set_pool(&pool);
+    store.zero_grad();
+    out[pooled] = sa.forward(x, xyz, 2, GetParam());
+    dx[pooled] = sa.backward(dy);
+    grads[pooled] = MatMap<double>(store.grads(), store.size(), 1);
+  }
+  EXPECT_LT((out[1] - out[0]).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((dx[1] - dx[0]).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((grads[1] - grads[0]).cwiseAbs().maxCoeff(), 1e-12 * (1 + grads[0].cwiseAbs().maxCoeff()));
+  EXPECT_GT(grads[0].cwiseAbs().maxCoeff(), 0);
 }
 
 TEST_P(Modes, SampleAndGroupThenLocalOp) {
