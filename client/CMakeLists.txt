@@ -8,7 +8,7 @@ add_library(autorig_client_service STATIC
   artifact_commands.cpp)
 add_library(autorig::client_service ALIAS autorig_client_service)
 target_link_libraries(autorig_client_service
-  PUBLIC autorig::core autorig::proto spdlog::spdlog
+  PUBLIC autorig::core autorig::proto autorig::predict_layout spdlog::spdlog
   PRIVATE autorig::warnings)
 
 add_executable(rigctl rigctl.cpp
@@ -24,7 +24,9 @@ add_executable(rigctl rigctl.cpp
   plot_command.cpp
   plot_job_command.cpp
   evaluate_command.cpp
+  evaluate_files.cpp
   export_model_command.cpp
+  predict_job_command.cpp
   # [sources: one line a command above this marker]
   )
 target_link_libraries(rigctl PRIVATE autorig::core autorig::client_service autorig::warnings spdlog::spdlog)

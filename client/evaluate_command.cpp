@@ -1,5 +1,7 @@
 #include "client/evaluate_command.h"
 
+#include "client/evaluate_files.h"
+
 #include "core/models/model.h"
 #include "core/nn/checkpoint.h"
 #include "core/nn/thread_pool.h"
@@ -149,6 +151,7 @@ nlohmann::json evaluate(const EvaluateOptions& o) {
 int run_evaluate(const std::vector<std::string>& args) {
   EvaluateOptions o;
   o.threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  std::vector<std::string> files;  // --character: single files instead of a config's split
   bool json_out = false;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const auto value = [&]() -> const std::string& {
@@ -160,9 +163,24 @@ int run_evaluate(const std::vector<std::string>& args) {
     else if (args[i] == "--skin") o.skin_path = value();
     else if (args[i] == "--repose") o.repose_deg = std::stod(value());
     else if (args[i] == "--threads") o.threads = std::stoi(value());
+    else if (args[i] == "--character") files.push_back(value());
     else if (args[i] == "--template") o.use_template = true;
     else if (args[i] == "--json") json_out = true;
     else throw std::invalid_argument("evaluate: unknown option " + args[i]);
+  }
+  if (!files.empty()) {
+    if (!o.config_path.empty() || o.use_template)
+      throw std::invalid_argument("evaluate: --character takes no --config or --template");
+    const nlohmann::json out = evaluate_files({files, o.skeleton_path, o.skin_path, o.repose_deg, 2025, o.threads});
+    if (json_out) {
+      std::printf("%s\n", out.dump(2).c_str());
+      return 0;
+    }
+    for (const auto& c : out["characters"])
+      std::printf("%s (%lld vertices%s): j2j %.5f  skin_l1 %.5f  vertex_loss %.5f\n", c["file"].get<std::string>().c_str(),
+                  c["vertices"].get<long long>(), c["missing_joints"].empty() ? "" : ", scored without its missing joints",
+                  c["j2j"].get<double>(), c["skin_l1"].get<double>(), c["vertex_loss"].get<double>());
+    return 0;
   }
   const nlohmann::json out = evaluate(o);
   if (json_out) {

@@ -5,6 +5,8 @@
 //   rigctl evaluate --config TRAIN.json --skeleton SKEL.ckpt [--skin SKIN.ckpt]
 //                   [--repose DEG] [--threads N] [--json]
 //   rigctl evaluate --config TRAIN.json --template [--repose DEG] [--json]
+//   rigctl evaluate --character FILE [--character FILE …] --skeleton CKPT --skin CKPT
+//                   [--repose DEG] [--json]                  (client/evaluate_files.h)
 //
 // --template: the mean training skeleton (normalized) for every character, and each point
 // bound wholly to the joint of its nearest bone segment — what a network must beat.

@@ -51,8 +51,9 @@ std::string job_model(const v1::Job& j) {
   return "-";
 }
 
-// Follows the job to its end; the exit status of its terminal state.
-int follow(ServiceClient& client, const std::string& job_id, std::uint64_t after, bool json) {
+}  // namespace
+
+int follow_job(ServiceClient& client, const std::string& job_id, std::uint64_t after, bool json, v1::Job* final_job) {
   v1::Job job;
   {
     v1::GetJobRequest get;
@@ -84,10 +85,9 @@ int follow(ServiceClient& client, const std::string& job_id, std::uint64_t after
                   static_cast<unsigned long long>(a.bytes()));
   }
   if (outcome.reconnects) spdlog::info("event=watch_done job={} reconnects={} gaps={}", job_id, outcome.reconnects, outcome.gaps);
+  if (final_job != nullptr) *final_job = end;
   return end.state() == v1::JOB_STATE_SUCCEEDED ? exit_code::kOk : exit_code::kJobNotSucceeded;
 }
-
-}  // namespace
 
 int run_train(const std::vector<std::string>& raw) {
   std::vector<std::string> args = raw;
@@ -160,7 +160,7 @@ int run_train(const std::vector<std::string>& raw) {
   }
   std::fflush(stdout);
   if (detach) return exit_code::kOk;
-  return follow(client, response.job_id(), 0, conn.json);
+  return follow_job(client, response.job_id(), 0, conn.json);
 }
 
 int run_watch(const std::vector<std::string>& raw) {
@@ -176,7 +176,7 @@ int run_watch(const std::vector<std::string>& raw) {
   }
   if (job.empty()) throw std::invalid_argument("JOB is required");
   ServiceClient client(conn);
-  return follow(client, job, after, conn.json);
+  return follow_job(client, job, after, conn.json);
 }
 
 int run_jobs(const std::vector<std::string>& raw) {

@@ -11,10 +11,18 @@
 // `train` and `watch` exit 0 when the job succeeded, 8 when it failed or was cancelled.
 #pragma once
 
+#include "client/service_client.h"
+
+#include <cstdint>
 #include <string>
 #include <vector>
 
 namespace autorig::client {
+
+// Follows a job to its end (events after `after`: a progress view, or JSON lines with
+// `json`), prints the final job; the exit status of its terminal state (0, or 8).
+int follow_job(ServiceClient& client, const std::string& job_id, std::uint64_t after, bool json,
+               autorig::v1::Job* final_job = nullptr);
 
 int run_train(const std::vector<std::string>& args);
 int run_watch(const std::vector<std::string>& args);

@@ -4,8 +4,8 @@
 
 #include "core/mesh/competition_export.h"
 #include "core/mesh/import.h"
-#include "core/mesh/normalize.h"
 #include "core/rig/skeleton.h"
+#include "proto/convert/predict_layout.h"
 
 #include <cstdio>
 #include <filesystem>
@@ -38,29 +38,9 @@ nlohmann::json response_summary(const autorig::v1::PredictResponse& r) {
 }
 
 rig::StandardRig rig_from_response(const autorig::v1::PredictResponse& r, std::int64_t vertex_count) {
-  if (r.joints_size() != 3 * rig::kNumJoints)
-    throw CommandError(exit_code::kFailure, "the response holds " + std::to_string(r.joints_size()) +
-                                                " joint values, expected 66");
-  rig::StandardRig out;
-  for (int j = 0; j < rig::kNumJoints; ++j)
-    for (int c = 0; c < 3; ++c) out.joints(c, j) = r.joints(3 * j + c);
-  const auto& s = r.skin();
-  const std::int64_t k = s.k();
-  if (static_cast<std::int64_t>(s.vertex_count()) != vertex_count)
-    throw CommandError(exit_code::kFailure, "the response's skin has " + std::to_string(s.vertex_count()) +
-                                                " vertices, the mesh " + std::to_string(vertex_count));
-  if (k < 1 || s.joints_size() != vertex_count * k || s.weights_size() != vertex_count * k)
-    throw CommandError(exit_code::kFailure, "the response's skin is not vertex_count x k influences");
-  out.skin = mesh::MatrixXf::Zero(rig::kNumJoints, vertex_count);  // 22 × V
-  for (std::int64_t v = 0; v < vertex_count; ++v)
-    for (std::int64_t i = 0; i < k; ++i) {
-      const auto e = static_cast<int>(v * k + i);
-      const std::uint32_t joint = s.joints(e);
-      if (joint >= static_cast<std::uint32_t>(rig::kNumJoints))
-        throw CommandError(exit_code::kFailure, "the response's skin names joint " + std::to_string(joint));
-      out.skin(joint, v) += s.weights(e);
-    }
-  return out;
+  absl::StatusOr<rig::StandardRig> rig = convert::rig_from_response(r, vertex_count);
+  if (!rig.ok()) throw CommandError(exit_code::kFailure, std::string(rig.status().message()));
+  return std::move(*rig);
 }
 
 void write_bytes(const std::string& path, std::string_view bytes) {
@@ -82,18 +62,10 @@ void write_competition_layout(const std::string& dir, const autorig::v1::Predict
   auto asset = mesh::import_asset_bytes(mesh_bytes, format_hint, {}, std::string(format_hint));
   if (!asset.ok())
     throw CommandError(exit_code::kInvalidInput, "cannot import the mesh here: " + std::string(asset.status().message()));
-  rig::StandardRig rig = rig_from_response(response, asset->vertex_count());
-  // Both into the competition's cube, with the transform of the vertices.
-  mesh::Normalization n;
-  try {
-    n = mesh::fit_normalization(asset->vertices);
-  } catch (const std::invalid_argument& e) {
-    throw CommandError(exit_code::kInvalidInput, std::string("cannot normalize the mesh: ") + e.what());
-  }
-  const mesh::Matrix3Xf vertices = n.apply(asset->vertices);  // 3 × V
-  const mesh::Matrix3Xf joints = n.apply(rig.joints);          // 3 × 22
-  rig.joints = joints;
-  if (auto st = mesh::write_competition_prediction(dir, rig, vertices); !st.ok())
+  (void)rig_from_response(response, asset->vertex_count());  // a response that does not fit: kFailure
+  absl::StatusOr<convert::CompetitionLayout> layout = convert::competition_layout(response, asset->vertices);
+  if (!layout.ok()) throw CommandError(exit_code::kInvalidInput, std::string(layout.status().message()));
+  if (auto st = mesh::write_competition_prediction(dir, layout->rig, layout->vertices); !st.ok())
     throw CommandError(exit_code::kFailure, dir + ": " + std::string(st.message()));
 }
 

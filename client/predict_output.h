@@ -18,8 +18,9 @@ namespace autorig::client {
 nlohmann::json response_summary(const autorig::v1::PredictResponse& response);
 
 // The response's joints (3 × 22) and its sparse skin made dense (22 × V, each column the
-// vertex's k influences).  Throws CommandError when the response does not hold 66 joint
-// values, or its skin is not `vertex_count` vertices of k in-range influences.
+// vertex's k influences): convert::rig_from_response (proto/convert/predict_layout.h), which
+// throws CommandError here when the response does not hold 66 joint values, or its skin is
+// not `vertex_count` vertices of k in-range influences.
 rig::StandardRig rig_from_response(const autorig::v1::PredictResponse& response,
                                    std::int64_t vertex_count);
 

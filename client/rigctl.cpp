@@ -6,6 +6,7 @@
 #include "client/synth_command.h"
 #include "client/convert_command.h"
 #include "client/predict_command.h"
+#include "client/predict_job_command.h"
 #include "client/job_commands.h"
 #include "client/artifact_commands.h"
 #include "client/serve_command.h"
@@ -45,12 +46,15 @@ constexpr const char* kUsage =
     "  download ARTIFACT -o FILE   upload FILE   models [--local] [--set-skeleton ID] [--set-skin ID]\n"
     "  plot LOG.jsonl|JOB -o PNG  the training curves of a run's metrics.jsonl, or of a job on rig-server\n"
     "  evaluate --config TRAIN.json (--skeleton CKPT [--skin CKPT] | --template) [--repose DEG] [--json]\n"
+    "  evaluate --character FILE [--character FILE ...] --skeleton CKPT --skin CKPT [--repose DEG] [--json]\n"
     "                             validation identities scored at rest or re-posed\n"
     "  export-model IN.ckpt OUT.ckpt [--float32]  a checkpoint as a float16 model to ship\n"
     "service commands take --server ADDR (default $AUTORIG_SERVER or 127.0.0.1:50051), --token T\n"
     "($AUTORIG_TOKEN), --tls-ca FILE, --timeout SEC and --json; exit status: 0 ok, 1 other, 2 usage,\n"
     "3 invalid input, 4 not found, 5 unavailable, 6 unauthenticated, 7 resource exhausted,\n"
     "8 job failed or cancelled (docs/cli.md)\n"
+    "  predict-job PATH|DATASET_ID [-o OUT.zip|DIR] [--glb] [--top-k K] [--seed S] [--skeleton-model ID]\n"
+    "              [--skin-model ID] [--key K] [--detach]  rig every mesh of a dataset as a job on rig-server\n"
     // [usage: one line a command above this marker]
     "";
 
@@ -100,6 +104,7 @@ int main(int argc, char** argv) {
     if (command == "plot") return autorig::client::run_plot_job(args);  // JOB, or a local LOG.jsonl
     if (command == "evaluate") return autorig::client::run_evaluate(args);
     if (command == "export-model") return autorig::client::run_export_model(args);
+    if (command == "predict-job") return autorig::client::run_predict_job(args);
     // [dispatch: one line a command above this marker]
     if (command == "help" || command == "--help") {
       std::fputs(kUsage, stdout);

@@ -28,7 +28,8 @@ absl::Status check_dataset(const std::string& dataset_id, const std::string& fie
 
 }  // namespace
 
-absl::Status validate_submit(const v1::SubmitJobRequest& request, JobStore& store) {
+absl::StatusOr<v1::JobSpec> validate_submit(const v1::SubmitJobRequest& request, JobStore& store,
+                                            const ModelCatalog& catalog) {
   if (request.idempotency_key().empty()) return absl::InvalidArgumentError("idempotency_key is required");
   if (request.idempotency_key().size() > 128) return absl::InvalidArgumentError("idempotency_key is longer than 128 bytes");
   const v1::JobSpec& spec = request.spec();
@@ -57,14 +58,25 @@ absl::Status validate_submit(const v1::SubmitJobRequest& request, JobStore& stor
       if (train.batch_size() > 4096) return absl::InvalidArgumentError("spec.train.batch_size: above 4096");
       if (!(train.learning_rate() >= 0.0) || train.learning_rate() > 10.0)
         return absl::InvalidArgumentError("spec.train.learning_rate: must be in [0, 10] (0 = default)");
-      return absl::OkStatus();
+      return spec;
     }
     case v1::JobSpec::kBatchPredict: {
       const v1::BatchPredictJobSpec& batch = spec.batch_predict();
       if (batch.dataset_id().empty()) return absl::InvalidArgumentError("spec.batch_predict.dataset_id is required");
       AR_RETURN_IF_ERROR(check_dataset(batch.dataset_id(), "spec.batch_predict.dataset_id", store));
-      if (batch.options().skin_top_k() > 22) return absl::InvalidArgumentError("spec.batch_predict.options.skin_top_k: above 22");
-      return absl::OkStatus();
+      const v1::PredictOptions& options = batch.options();
+      if (options.skin_top_k() > 22) return absl::InvalidArgumentError("spec.batch_predict.options.skin_top_k: above 22");
+      if (options.glb_influences() != 0 && options.glb_influences() != 4 && options.glb_influences() != 8)
+        return absl::InvalidArgumentError("spec.batch_predict.options.glb_influences: not 4 or 8");
+      if (!v1::JointNaming_IsValid(options.naming()))
+        return absl::InvalidArgumentError("spec.batch_predict.options.naming: unknown value");
+      absl::StatusOr<ServingModels> models = catalog.resolve_pair(batch.skeleton_model_id(), batch.skin_model_id());
+      if (!models.ok())
+        return absl::Status(models.status().code(), absl::StrCat("spec.batch_predict: ", models.status().message()));
+      v1::JobSpec pinned = spec;
+      pinned.mutable_batch_predict()->set_skeleton_model_id(models->skeleton_model_id);
+      pinned.mutable_batch_predict()->set_skin_model_id(models->skin_model_id);
+      return pinned;
     }
     default:
       return absl::InvalidArgumentError("spec: neither train nor batch_predict is set");

@@ -170,8 +170,24 @@ absl::Status JobStore::set_state(const std::string& job_id, v1::JobState state, 
   return update.bind(1, static_cast<std::int64_t>(state)).bind(2, error).bind(3, unix_ms(clock_.now())).bind(4, job_id).run();
 }
 
+namespace {
+
+// A stored spec against a retried request (JobStore::submit).
+bool same_request(const v1::JobSpec& stored, const v1::JobSpec& spec, const v1::JobSpec* requested) {
+  using google::protobuf::util::MessageDifferencer;
+  if (MessageDifferencer::Equals(stored, spec)) return true;
+  if (requested == nullptr || !requested->has_batch_predict() || !stored.has_batch_predict()) return false;
+  v1::JobSpec completed_by_server = stored;
+  v1::BatchPredictJobSpec& b = *completed_by_server.mutable_batch_predict();
+  if (requested->batch_predict().skeleton_model_id().empty()) b.clear_skeleton_model_id();
+  if (requested->batch_predict().skin_model_id().empty()) b.clear_skin_model_id();
+  return MessageDifferencer::Equals(completed_by_server, *requested);
+}
+
+}  // namespace
+
 absl::StatusOr<SubmitResult> JobStore::submit(const std::string& idempotency_key, const v1::JobSpec& spec,
-                                              int max_attempts) {
+                                              int max_attempts, const v1::JobSpec* requested) {
   std::vector<std::string> changed;
   absl::StatusOr<SubmitResult> result = [&]() -> absl::StatusOr<SubmitResult> {
     std::lock_guard lock(mu_);
@@ -183,7 +199,7 @@ absl::StatusOr<SubmitResult> JobStore::submit(const std::string& idempotency_key
     if (found) {
       AR_ASSIGN_OR_RETURN(std::optional<v1::Job> job, load_job(existing.column_text(0)));
       if (!job) return absl::InternalError("idempotency key names a missing job");
-      if (!google::protobuf::util::MessageDifferencer::Equals(job->spec(), spec))
+      if (!same_request(job->spec(), spec, requested))
         return absl::AlreadyExistsError(absl::StrCat("idempotency key '", idempotency_key, "' was used for job ",
                                                      job->id(), " with a different spec"));
       return SubmitResult{std::move(*job), false};

@@ -73,8 +73,13 @@ class JobStore {
 
   // --- jobs (RigService)
   // Same key + same spec → the existing job (created = false); same key, other spec →
-  // AlreadyExists.  The spec is validated by the caller (job_spec.h).
-  absl::StatusOr<SubmitResult> submit(const std::string& idempotency_key, const v1::JobSpec& spec, int max_attempts);
+  // AlreadyExists.  The spec is validated by the caller (job_spec.h).  `requested`, when
+  // given, is the spec as the client sent it before the server completed it into `spec` (a
+  // batch job's models pinned): a retry also matches when the stored spec, with the model
+  // ids the request left empty cleared, equals it — so a retry after SetServingModel still
+  // finds its job.
+  absl::StatusOr<SubmitResult> submit(const std::string& idempotency_key, const v1::JobSpec& spec, int max_attempts,
+                                      const v1::JobSpec* requested = nullptr);
   absl::StatusOr<v1::Job> get(const std::string& job_id);
   // Newest first; `page_token` is the previous response's next_page_token.
   absl::StatusOr<v1::ListJobsResponse> list(v1::JobState state, int limit, const std::string& page_token);

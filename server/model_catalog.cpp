@@ -75,7 +75,8 @@ absl::Status ModelCatalog::load(const fs::path& models_dir) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<ServingModels> ModelCatalog::resolve(const std::string& skeleton_id, const std::string& skin_id) {
+absl::StatusOr<ServingModels> ModelCatalog::resolve(const std::string& skeleton_id,
+                                                    const std::string& skin_id) const {
   ServingModels s;
   for (const auto& [id, kind, model_id, artifact_id] :
        {std::tuple{&skeleton_id, "skeleton", &s.skeleton_model_id, &s.skeleton_artifact_id},
@@ -110,6 +111,13 @@ absl::StatusOr<v1::ModelVersion> ModelCatalog::set_serving(const std::string& sk
   version.set_skeleton_model_id(next.skeleton_model_id);
   version.set_skin_model_id(next.skin_model_id);
   return version;
+}
+
+absl::StatusOr<ServingModels> ModelCatalog::resolve_pair(const std::string& skeleton_model_id,
+                                                         const std::string& skin_model_id) const {
+  const ServingModels now = serving();
+  return resolve(skeleton_model_id.empty() ? now.skeleton_model_id : skeleton_model_id,
+                 skin_model_id.empty() ? now.skin_model_id : skin_model_id);
 }
 
 ServingModels ModelCatalog::serving() const {

@@ -40,9 +40,13 @@ class ModelCatalog {
   absl::StatusOr<autorig::v1::ModelVersion> set_serving(const std::string& skeleton_model_id,
                                                         const std::string& skin_model_id);
   ServingModels serving() const;
+  // The models and artifacts of a (skeleton, skin) pair; either id may be empty (= the one
+  // serving now).  NotFound for an unknown id, InvalidArgument for a model of the wrong kind.
+  absl::StatusOr<ServingModels> resolve_pair(const std::string& skeleton_model_id,
+                                             const std::string& skin_model_id) const;
 
  private:
-  absl::StatusOr<ServingModels> resolve(const std::string& skeleton_id, const std::string& skin_id);
+  absl::StatusOr<ServingModels> resolve(const std::string& skeleton_id, const std::string& skin_id) const;
 
   JobStore& store_;
   ArtifactFiles& files_;

@@ -18,12 +18,14 @@ grpc::ServerUnaryReactor* RigServiceImpl::SubmitJob(grpc::CallbackServerContext*
   if (absl::Status s = ctx_.tokens.check(*context); !s.ok()) return finish_unary(context, to_grpc(s));
   if (ctx_.draining.load())
     return finish_unary(context, grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is draining"));
-  if (absl::Status s = validate_submit(*request, ctx_.store); !s.ok()) {
-    spdlog::info("event=job_rejected key={} error=\"{}\"", request->idempotency_key(), s.message());
-    return finish_unary(context, to_grpc(s));
+  absl::StatusOr<v1::JobSpec> spec = validate_submit(*request, ctx_.store, ctx_.catalog);
+  if (!spec.ok()) {
+    spdlog::info("event=job_rejected key={} error=\"{}\"", request->idempotency_key(), spec.status().message());
+    return finish_unary(context, to_grpc(spec.status()));
   }
+  // The stored spec: a batch job's models pinned (job_spec.h).
   absl::StatusOr<SubmitResult> result =
-      ctx_.store.submit(request->idempotency_key(), request->spec(), static_cast<int>(ctx_.config.max_attempts));
+      ctx_.store.submit(request->idempotency_key(), *spec, static_cast<int>(ctx_.config.max_attempts), &request->spec());
   if (!result.ok()) return finish_unary(context, to_grpc(result.status()));
   spdlog::info("event=job_submitted job={} kind={} created={} key={} peer={}", result->job.id(),
                v1::JobKind_Name(result->job.kind()), result->created, request->idempotency_key(), context->peer());

@@ -266,6 +266,22 @@ TimePoint WorkDispatcher::step(std::vector<std::function<void()>>& actions) {
         lease->set_lease_id(g.lease_id);
         *lease->mutable_job() = std::move(g.job);
         lease->set_resume_checkpoint_artifact_id(g.resume_checkpoint_artifact_id);
+        if (lease->job().spec().has_batch_predict()) {
+          // The job's pinned models (job_spec.h) → artifacts; a failure leaves them empty and
+          // the worker fails the job saying so.
+          const v1::BatchPredictJobSpec& batch = lease->job().spec().batch_predict();
+          absl::StatusOr<ServingModels> models = catalog_.resolve_pair(batch.skeleton_model_id(), batch.skin_model_id());
+          if (models.ok()) {
+            v1::JobModels* m = lease->mutable_models();
+            m->set_skeleton_model_id(models->skeleton_model_id);
+            m->set_skeleton_artifact_id(models->skeleton_artifact_id);
+            m->set_skin_model_id(models->skin_model_id);
+            m->set_skin_artifact_id(models->skin_artifact_id);
+          } else {
+            spdlog::error("event=job_models_unresolved job={} lease={} error=\"{}\"", lease->job().id(),
+                          g.lease_id, models.status().message());
+          }
+        }
         actions.push_back([this, pull, response = std::move(response)]() mutable {
           const std::string lease_id = response.lease().lease_id();
           if (!pull->complete(std::move(response))) {

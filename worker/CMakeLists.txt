@@ -22,12 +22,13 @@ add_library(autorig_worker
   job_observer.cpp
   train_job.cpp
   train_runner.cpp
+  batch_predict_job.cpp
   worker_loop.cpp
   worker_options.cpp)
 add_library(autorig::worker ALIAS autorig_worker)
 target_include_directories(autorig_worker PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(autorig_worker
-  PUBLIC autorig::core autorig::proto spdlog::spdlog
+  PUBLIC autorig::core autorig::proto autorig::predict_layout spdlog::spdlog
   PRIVATE autorig::warnings)
 
 add_executable(rig-worker rig_worker.cpp)

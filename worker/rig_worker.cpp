@@ -142,6 +142,8 @@ int main(int argc, char** argv) {
       co.registration.set_version(AUTORIG_VERSION);
       co.pull_wait = std::chrono::milliseconds(options->pull_wait_ms);
       co.heartbeat_override = std::chrono::milliseconds(options->heartbeat_ms);
+      co.batch.cache_dir = options->cache_dir;  // batch-prediction jobs: jobs/<job>/<lease>/
+      co.batch.unpack.max_total_bytes = options->max_dataset_bytes;
       coordinator_owner =
           std::make_unique<Coordinator>(comm, *link, predict, train, *resolver, *artifacts, stop, co);
       coordinator.store(coordinator_owner.get());

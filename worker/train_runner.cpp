@@ -190,7 +190,7 @@ void TrainRunner::run_lease(const v1::JobLease& lease, JobContext& ctx) {
     ctx.lease->clear_lease();
   };
   if (!job.spec().has_train()) {
-    fail("this worker runs training jobs only; batch prediction jobs are not implemented");
+    fail("not a training job (batch prediction jobs run in worker/batch_predict_job.cpp)");
     return;
   }
   const v1::TrainJobSpec& spec = job.spec().train();

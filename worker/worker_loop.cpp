@@ -61,6 +61,7 @@ absl::Status Coordinator::register_pool() {
   });
   if (!status.ok()) return status;
   worker_id_ = response.worker_id();
+  if (response.max_batch_size() > 0) options_.batch.max_batch_size = response.max_batch_size();
   auto interval = options_.heartbeat_override.count() > 0
                       ? options_.heartbeat_override
                       : std::chrono::milliseconds(std::max<std::uint32_t>(response.heartbeat_interval_ms(), 100));
@@ -78,32 +79,32 @@ absl::Status Coordinator::register_pool() {
   return absl::OkStatus();
 }
 
+v1::CompletePredictRequest Coordinator::compute_batch(const v1::PredictBatch& batch) {
+  if (!predict_.has_models(batch)) {
+    absl::StatusOr<ModelBlobs> blobs = resolver_.resolve(batch);
+    if (!blobs.ok()) {
+      // Nothing was broadcast: rank 0 answers every item with the reason.
+      spdlog::warn("event=models_unavailable worker={} batch={} error=\"{}\"", worker_id_, batch.batch_id(),
+                   status_text(blobs.status()));
+      v1::CompletePredictRequest complete;
+      for (const v1::PredictItem& item : batch.items())
+        *complete.add_results() = error_result(item.request_id(), blobs.status());
+      complete.set_batch_id(batch.batch_id());
+      return complete;
+    }
+    broadcast(CommandKind::kLoadModels, encode_model_blobs(*blobs));
+    if (absl::Status s = predict_.load_models(*blobs); s.ok())
+      spdlog::info("event=models_loaded worker={} key=\"{}\"", worker_id_, rigger_key(*blobs));
+  }
+  broadcast(CommandKind::kPredict, batch.SerializeAsString());
+  return *predict_.run(batch);
+}
+
 void Coordinator::serve_batch(const v1::PredictBatch& batch) {
   const auto t0 = Clock::now();
   spdlog::info("event=batch_received worker={} batch={} items={} skeleton={} skin={}", worker_id_, batch.batch_id(),
                batch.items_size(), batch.skeleton_model_id(), batch.skin_model_id());
-  v1::CompletePredictRequest complete;
-  bool computed = false;
-  if (!predict_.has_models(batch)) {
-    absl::StatusOr<ModelBlobs> blobs = resolver_.resolve(batch);
-    if (blobs.ok()) {
-      broadcast(CommandKind::kLoadModels, encode_model_blobs(*blobs));
-      if (absl::Status s = predict_.load_models(*blobs); s.ok())
-        spdlog::info("event=models_loaded worker={} key=\"{}\"", worker_id_, rigger_key(*blobs));
-    } else {
-      // Nothing was broadcast: rank 0 answers every item with the reason.
-      spdlog::warn("event=models_unavailable worker={} batch={} error=\"{}\"", worker_id_, batch.batch_id(),
-                   status_text(blobs.status()));
-      for (const v1::PredictItem& item : batch.items())
-        *complete.add_results() = error_result(item.request_id(), blobs.status());
-      complete.set_batch_id(batch.batch_id());
-      computed = true;
-    }
-  }
-  if (!computed) {
-    broadcast(CommandKind::kPredict, batch.SerializeAsString());
-    complete = *predict_.run(batch);
-  }
+  v1::CompletePredictRequest complete = compute_batch(batch);
   complete.set_worker_id(worker_id_);
   int errors = 0;
   for (const auto& r : complete.results()) errors += r.error_code() != 0;
@@ -118,6 +119,24 @@ void Coordinator::serve_batch(const v1::PredictBatch& batch) {
   else
     spdlog::warn("event=batch_not_delivered worker={} batch={} code={} error=\"{}\"", worker_id_, batch.batch_id(),
                  static_cast<int>(status.code()), status_text(status));
+}
+
+void Coordinator::run_batch_job(const v1::JobLease& lease, JobContext& ctx) {
+  BatchJobContext batch_ctx;
+  batch_ctx.fetch = [this](const std::string& id) -> absl::StatusOr<FetchedArtifact> {
+    absl::StatusOr<std::string> path = artifacts_.fetch(id);
+    if (!path.ok()) return path.status();
+    const v1::Artifact* described = artifacts_.described(id);
+    return FetchedArtifact{*path, described != nullptr && !described->name().empty() ? described->name() : id};
+  };
+  batch_ctx.sink = ctx.sink;
+  batch_ctx.lease = ctx.lease;
+  batch_ctx.shutdown = ctx.shutdown;
+  batch_ctx.finish = ctx.finish;
+  batch_ctx.compute = [this](const v1::PredictBatch& batch) { return compute_batch(batch); };
+  ctx.lease->set_lease(lease.lease_id());
+  run_batch_predict(lease, options_.batch, batch_ctx);
+  ctx.lease->clear_lease();
 }
 
 int Coordinator::run() {
@@ -176,7 +195,10 @@ int Coordinator::run() {
         return link_.with_retry("FinishJob", stop_, std::chrono::minutes(2),
                                 [&](grpc::ClientContext& c) { return link_.stub().FinishJob(&c, r, &response); });
       };
-      train_.run_lease(work.lease(), ctx);
+      if (work.lease().job().spec().has_batch_predict())
+        run_batch_job(work.lease(), ctx);
+      else
+        train_.run_lease(work.lease(), ctx);
     }
   }
   spdlog::info("event=stopping worker={} ranks={}", worker_id_, comm_.size());

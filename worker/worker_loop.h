@@ -2,8 +2,10 @@
 //
 // Rank 0 (Coordinator): Register, start the heartbeat thread, then long-poll PullWork
 // (accept_jobs = true: a job runs on this thread, so no pull is outstanding while it runs)
-// and hand each piece of work to all ranks as a Command.  While a training job runs the
-// pool takes no predict batches: every rank is inside the trainer's collectives, and a
+// and hand each piece of work to all ranks as a Command.  A job lease runs on this thread:
+// a train job in TrainRunner, a batch-prediction job in run_batch_predict (its chunks through
+// compute_batch, like predict batches).  While a training job runs the pool takes no predict
+// batches: every rank is inside the trainer's collectives, and a
 // batch would have to wait for a step boundary on all of them (docs/worker.md).  The server
 // therefore sends batches to other pools meanwhile, or queues them.
 // Server unavailable → retried with exponential backoff (100 ms … 5 s); NOT_FOUND or
@@ -16,6 +18,7 @@
 
 #include "core/train/communicator.h"
 #include "worker/artifact_client.h"
+#include "worker/batch_predict_job.h"
 #include "worker/command.h"
 #include "worker/lease_monitor.h"
 #include "worker/model_cache.h"
@@ -31,6 +34,7 @@ struct CoordinatorOptions {
   v1::RegisterRequest registration;  // hostname, ranks, threads_per_rank, version
   std::chrono::milliseconds pull_wait{20'000};
   std::chrono::milliseconds heartbeat_override{0};  // 0 = the server's interval
+  BatchPredictOptions batch;  // cache_dir, limits; max_batch_size comes from Register
 };
 
 class Coordinator {
@@ -47,6 +51,11 @@ class Coordinator {
  private:
   absl::Status register_pool();
   void serve_batch(const v1::PredictBatch& batch);
+  // Load the batch's models on every rank if needed, broadcast kPredict, rig: rank 0 gets
+  // every item's result (an error per item when the models cannot be had).  Predict batches
+  // and the chunks of a batch-prediction job both come through here.
+  v1::CompletePredictRequest compute_batch(const v1::PredictBatch& batch);
+  void run_batch_job(const v1::JobLease& lease, JobContext& ctx);
   void broadcast(CommandKind kind, std::string payload);
 
   train::Communicator& comm_;

@@ -2,11 +2,6 @@
 
 #include "absl/strings/str_cat.h"
 
-#include <zlib.h>
-
-#include <cstring>
-#include <fstream>
-#include <functional>
 #include <limits>
 
 namespace autorig::io {
@@ -64,21 +59,6 @@ bool utf8_to_ucs4(std::string_view s, std::vector<std::uint32_t>* out) {
   return true;
 }
 
-// Raw deflate (no zlib header), as zip method 8 wants.
-std::string deflate_raw(const std::string& in) {
-  z_stream z{};
-  if (deflateInit2(&z, 6, Z_DEFLATED, -15, 8, Z_DEFAULT_STRATEGY) != Z_OK) return {};
-  std::string out(deflateBound(&z, static_cast<uLong>(in.size())), '\0');
-  z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(in.data()));
-  z.avail_in = static_cast<uInt>(in.size());
-  z.next_out = reinterpret_cast<Bytef*>(out.data());
-  z.avail_out = static_cast<uInt>(out.size());
-  const int rc = deflate(&z, Z_FINISH);
-  out.resize(z.total_out);
-  deflateEnd(&z);
-  return rc == Z_STREAM_END ? out : std::string();
-}
-
 // A C-order .npy image of `count` elements of T (little-endian host, as x86 and ARM are).
 template <class T>
 std::string c_image(std::string_view descr, const std::vector<std::int64_t>& shape, const T* data,
@@ -96,89 +76,9 @@ absl::Status NpzWriter::add(std::string_view key, const NpyArray& array) {
 
 absl::Status NpzWriter::add_encoded(std::string_view key, std::string npy_bytes) {
   if (key.empty()) return absl::InvalidArgumentError("npz: empty member key");
-  std::string name = std::string(key) + ".npy";
-  for (const auto& m : members_)
-    if (m.first == name) return absl::InvalidArgumentError(StrCat("npz: duplicate member '", std::string(key), "'"));
-  members_.emplace_back(std::move(name), std::move(npy_bytes));
-  return absl::OkStatus();
-}
-
-absl::Status NpzWriter::write_to(const std::function<void(std::string_view)>& sink) const {
-  constexpr std::uint32_t kDosDate = (0u << 9) | (1u << 5) | 1u;  // 1980-01-01
-  constexpr std::uint64_t kLimit = std::numeric_limits<std::uint32_t>::max();
-  std::string central;
-  std::uint64_t offset = 0;
-  for (const auto& [name, data] : members_) {
-    if (data.size() >= kLimit) return absl::InvalidArgumentError(StrCat("npz: member ", name, " needs zip64"));
-    if (offset >= kLimit) return absl::InvalidArgumentError("npz: archive needs zip64");
-    const auto crc = static_cast<std::uint32_t>(
-        crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(data.data()), static_cast<uInt>(data.size())));
-    std::string packed;
-    std::uint32_t method = 0;
-    if (compression_ == NpzCompression::kDeflated) {
-      packed = deflate_raw(data);
-      if (!packed.empty() && packed.size() < data.size()) method = 8;
-    }
-    const std::string_view body = method == 8 ? std::string_view(packed) : std::string_view(data);
-    auto header = [&](std::string& s, bool is_central) {
-      put32(s, is_central ? 0x02014b50 : 0x04034b50);
-      if (is_central) put16(s, 0x0314);  // made by: unix, zip 2.0
-      put16(s, 20);                      // version needed: 2.0
-      put16(s, 0);                       // flags
-      put16(s, method);
-      put16(s, 0);                       // time 00:00
-      put16(s, kDosDate);
-      put32(s, crc);
-      put32(s, static_cast<std::uint32_t>(body.size()));
-      put32(s, static_cast<std::uint32_t>(data.size()));
-      put16(s, static_cast<std::uint32_t>(name.size()));
-      put16(s, 0);  // extra
-      if (is_central) {
-        put16(s, 0);                     // comment
-        put16(s, 0);                     // disk
-        put16(s, 0);                     // internal attributes
-        put32(s, 0100644u << 16);        // external: a regular file, rw-r--r--
-        put32(s, static_cast<std::uint32_t>(offset));
-      }
-      s += name;
-    };
-    std::string local;
-    header(local, false);
-    sink(local);
-    sink(body);
-    header(central, true);
-    offset += local.size() + body.size();
-  }
-  if (offset + central.size() >= kLimit) return absl::InvalidArgumentError("npz: archive needs zip64");
-  std::string end;
-  put32(end, 0x06054b50);
-  put16(end, 0);
-  put16(end, 0);
-  put16(end, static_cast<std::uint32_t>(members_.size()));
-  put16(end, static_cast<std::uint32_t>(members_.size()));
-  put32(end, static_cast<std::uint32_t>(central.size()));
-  put32(end, static_cast<std::uint32_t>(offset));
-  put16(end, 0);
-  sink(central);
-  sink(end);
-  return absl::OkStatus();
-}
-
-absl::StatusOr<std::string> NpzWriter::finish() const {
-  std::string zip;
-  const auto st = write_to([&](std::string_view piece) { zip.append(piece); });
-  if (!st.ok()) return st;
-  return zip;
-}
-
-absl::Status NpzWriter::save(const std::string& path) const {
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  if (!f) return absl::NotFoundError(StrCat("npz: cannot open ", path, " for writing"));
-  const auto st = write_to([&](std::string_view piece) { f.write(piece.data(), static_cast<std::streamsize>(piece.size())); });
-  if (!st.ok()) return st;
-  f.close();
-  if (!f) return absl::InternalError(StrCat("npz: write to ", path, " failed"));
-  return absl::OkStatus();
+  const std::string name = std::string(key) + ".npy";
+  if (zip_.contains(name)) return absl::InvalidArgumentError(StrCat("npz: duplicate member '", std::string(key), "'"));
+  return zip_.add(name, std::move(npy_bytes));
 }
 
 absl::StatusOr<std::string> encode_npy_strings(const std::vector<std::string>& values) {

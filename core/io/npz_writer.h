@@ -1,9 +1,8 @@
 // NumPy .npz archives (a zip of "<key>.npy" members), written; and the competition's
 // character file on top of it.
 //
-// Members are stored, or deflated (raw deflate through zlib) when that is smaller.  CRC-32
-// by zlib.  Timestamps are fixed (1980-01-01 00:00), so equal content gives equal bytes.
-// No zip64: a member or archive above 4 GiB is refused.
+// The zip container is core/io/zip_writer.h: members stored, or deflated when that is
+// smaller; fixed timestamps, so equal content gives equal bytes; no zip64.
 //
 // The competition's files (its dataset/asset.py loads them with np.load(allow_pickle=True))
 // hold, per character with N vertices, F faces and J joints:
@@ -16,6 +15,7 @@
 #pragma once
 
 #include "core/io/npy.h"
+#include "core/io/zip_writer.h"
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -32,12 +32,11 @@
 
 namespace autorig::io {
 
-enum class NpzCompression { kStored, kDeflated };
+using NpzCompression = ZipCompression;
 
 class NpzWriter {
  public:
-  explicit NpzWriter(NpzCompression compression = NpzCompression::kStored)
-      : compression_(compression) {}
+  explicit NpzWriter(NpzCompression compression = NpzCompression::kStored) : zip_(compression) {}
 
   // Adds member "<key>.npy".  InvalidArgument for a bad array, an empty or duplicate key.
   absl::Status add(std::string_view key, const NpyArray& array);
@@ -45,15 +44,12 @@ class NpzWriter {
   absl::Status add_encoded(std::string_view key, std::string npy_bytes);
 
   // The archive.  InvalidArgument if a member would need zip64.
-  absl::StatusOr<std::string> finish() const;
+  absl::StatusOr<std::string> finish() const { return zip_.finish(); }
   // Streams the archive to a file (no copy of it in memory).
-  absl::Status save(const std::string& path) const;
+  absl::Status save(const std::string& path) const { return zip_.save(path); }
 
  private:
-  absl::Status write_to(const std::function<void(std::string_view)>& sink) const;
-
-  NpzCompression compression_;
-  std::vector<std::pair<std::string, std::string>> members_;  // (file name, npy bytes)
+  ZipWriter zip_;  // members "<key>.npy"
 };
 
 // A 1-D numpy unicode array '<U{n}', n = the longest value in code points (at least 1).

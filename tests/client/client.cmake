@@ -6,5 +6,9 @@ target_link_libraries(client_service_test PRIVATE autorig::client_service autori
 
 # rigctl evaluate and export-model, compiled in-process (unit: seconds, synthetic data).
 autorig_test(evaluate_command_test unit client/evaluate_test.cpp
-  ${PROJECT_SOURCE_DIR}/client/evaluate_command.cpp ${PROJECT_SOURCE_DIR}/client/export_model_command.cpp)
+  ${PROJECT_SOURCE_DIR}/client/evaluate_command.cpp ${PROJECT_SOURCE_DIR}/client/evaluate_files.cpp
+  ${PROJECT_SOURCE_DIR}/client/export_model_command.cpp)
 target_link_libraries(evaluate_command_test PRIVATE autorig::client_service)  # spdlog
+
+# rigctl evaluate --character: single files, KayKit scored on its found joints (data: seconds).
+autorig_test(evaluate_files_test data client/evaluate_files_test.cpp ${PROJECT_SOURCE_DIR}/client/evaluate_files.cpp)

@@ -15,7 +15,8 @@ autorig_test(service_e2e_test integration
   integration/predict_e2e_test.cpp
   integration/limits_e2e_test.cpp
   integration/jobs_e2e_test.cpp
-  integration/prometheus_e2e_test.cpp)
+  integration/prometheus_e2e_test.cpp
+  integration/batch_predict_e2e_test.cpp)
 target_link_libraries(service_e2e_test PRIVATE autorig::client_service autorig::proto)
 # The binaries' paths; where a target is not defined (yet), where it would be built.
 set(autorig_rig_server ${CMAKE_BINARY_DIR}/server/rig-server)

@@ -11,8 +11,29 @@ namespace v1 = ::autorig::v1;
 
 class JobSpecTest : public ::testing::Test {
  protected:
-  void SetUp() override { store_ = std::move(*JobStore::open(dir_.path() / "autorig.db", clock_, ids_)); }
-  absl::Status check(const v1::SubmitJobRequest& r) { return validate_submit(r, *store_); }
+  void SetUp() override {
+    files_ = std::move(*ArtifactFiles::open(dir_.path() / "data"));
+    store_ = std::move(*JobStore::open(dir_.path() / "autorig.db", clock_, ids_));
+    catalog_ = std::make_unique<ModelCatalog>(*store_, *files_, ids_);
+    ASSERT_TRUE(catalog_->load("").ok());
+  }
+  absl::Status check(const v1::SubmitJobRequest& r) { return validate_submit(r, *store_, *catalog_).status(); }
+  // A batch_predict request on a stored dataset artifact.
+  v1::SubmitJobRequest batch(const std::string& skeleton = "", const std::string& skin = "") {
+    v1::Artifact a;
+    a.set_id("art-meshes");
+    a.set_kind("dataset");
+    a.set_name("meshes.zip");
+    if (!store_->artifact("art-meshes").ok()) {
+      EXPECT_TRUE(store_->add_artifact(a).ok());
+    }
+    v1::SubmitJobRequest r;
+    r.set_idempotency_key("b");
+    r.mutable_spec()->mutable_batch_predict()->set_dataset_id("art-meshes");
+    r.mutable_spec()->mutable_batch_predict()->set_skeleton_model_id(skeleton);
+    r.mutable_spec()->mutable_batch_predict()->set_skin_model_id(skin);
+    return r;
+  }
   static v1::SubmitJobRequest train(const std::string& config_json = "") {
     v1::SubmitJobRequest r;
     r.set_idempotency_key("k");
@@ -23,7 +44,9 @@ class JobSpecTest : public ::testing::Test {
   testing::TempDir dir_;
   ManualClock clock_;
   IdGenerator ids_{3};
+  std::unique_ptr<ArtifactFiles> files_;
   std::unique_ptr<JobStore> store_;
+  std::unique_ptr<ModelCatalog> catalog_;
 };
 
 TEST_F(JobSpecTest, AcceptsAPlainTrainingSpec) { EXPECT_TRUE(check(train()).ok()); }
@@ -72,6 +95,37 @@ TEST_F(JobSpecTest, ADatasetMustBeADatasetArtifact) {
   EXPECT_NE(check(r).message().find("not a dataset"), std::string::npos);
   r.mutable_spec()->mutable_train()->set_dataset_id("art-data");
   EXPECT_TRUE(check(r).ok());
+}
+
+TEST_F(JobSpecTest, ABatchJobHasTheServingModelsPinnedWhenItNamesNone) {
+  absl::StatusOr<v1::JobSpec> spec = validate_submit(batch(), *store_, *catalog_);
+  ASSERT_TRUE(spec.ok()) << spec.status();
+  EXPECT_EQ(spec->batch_predict().skeleton_model_id(), "builtin:ptcnn-skeleton");
+  EXPECT_EQ(spec->batch_predict().skin_model_id(), "builtin:ptcnn-skin");
+  EXPECT_EQ(spec->batch_predict().dataset_id(), "art-meshes");
+  // Serving another pair changes what an empty id means, not an explicit one.
+  ASSERT_TRUE(catalog_->set_serving("builtin:pct-baseline-skeleton", "").ok());
+  spec = validate_submit(batch("", "builtin:pct-baseline-skin"), *store_, *catalog_);
+  ASSERT_TRUE(spec.ok()) << spec.status();
+  EXPECT_EQ(spec->batch_predict().skeleton_model_id(), "builtin:pct-baseline-skeleton");
+  EXPECT_EQ(spec->batch_predict().skin_model_id(), "builtin:pct-baseline-skin");
+}
+
+TEST_F(JobSpecTest, ABatchJobRefusesUnknownModelsAndModelsOfTheWrongKind) {
+  const absl::Status unknown = check(batch("builtin:no-such-model"));
+  EXPECT_EQ(unknown.code(), absl::StatusCode::kNotFound);
+  EXPECT_NE(unknown.message().find("spec.batch_predict"), std::string::npos) << unknown.message();
+  EXPECT_NE(unknown.message().find("no-such-model"), std::string::npos) << unknown.message();
+  const absl::Status wrong_kind = check(batch("builtin:ptcnn-skin"));
+  EXPECT_EQ(wrong_kind.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(wrong_kind.message().find("not a skeleton model"), std::string::npos) << wrong_kind.message();
+  EXPECT_EQ(check(batch("", "builtin:ptcnn-skeleton")).code(), absl::StatusCode::kInvalidArgument);
+  auto bad_options = batch();
+  bad_options.mutable_spec()->mutable_batch_predict()->mutable_options()->set_glb_influences(5);
+  EXPECT_NE(check(bad_options).message().find("glb_influences"), std::string::npos);
+  auto missing = batch();
+  missing.mutable_spec()->mutable_batch_predict()->set_dataset_id("art-missing");
+  EXPECT_NE(check(missing).message().find("spec.batch_predict.dataset_id"), std::string::npos);
 }
 
 }  // namespace

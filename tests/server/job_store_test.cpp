@@ -71,6 +71,29 @@ TEST_F(JobStoreTest, IdempotencyKeyReturnsTheSameJobOrAlreadyExists) {
   EXPECT_EQ(listed->jobs_size(), 1);
 }
 
+// A batch job's spec is stored with the models the server pinned; the client's retry (model
+// ids empty) must find it even when the pinning would now choose other models.
+TEST_F(JobStoreTest, RetryOfAPinnedBatchJobFindsIt) {
+  auto store = open();
+  v1::JobSpec requested;
+  requested.mutable_batch_predict()->set_dataset_id("art-1");
+  v1::JobSpec pinned = requested;
+  pinned.mutable_batch_predict()->set_skeleton_model_id("builtin:ptcnn-skeleton");
+  pinned.mutable_batch_predict()->set_skin_model_id("builtin:ptcnn-skin");
+  auto first = store->submit("batch", pinned, 3, &requested);
+  ASSERT_TRUE(first.ok()) << first.status();
+  v1::JobSpec repinned = requested;  // the serving pair changed in between
+  repinned.mutable_batch_predict()->set_skeleton_model_id("builtin:pct-baseline-skeleton");
+  repinned.mutable_batch_predict()->set_skin_model_id("builtin:pct-baseline-skin");
+  auto retry = store->submit("batch", repinned, 3, &requested);
+  ASSERT_TRUE(retry.ok()) << retry.status();
+  EXPECT_FALSE(retry->created);
+  EXPECT_EQ(retry->job.spec().batch_predict().skeleton_model_id(), "builtin:ptcnn-skeleton");
+  // The same key naming other models explicitly is another request.
+  auto other = store->submit("batch", repinned, 3, &repinned);
+  EXPECT_EQ(other.status().code(), absl::StatusCode::kAlreadyExists);
+}
+
 TEST_F(JobStoreTest, ReopenAfterCloseKeepsJobsEventsAndArtifacts) {
   std::string job_id;
   {

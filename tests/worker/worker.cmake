@@ -20,5 +20,5 @@ add_dependencies(worker_mpi_test rig-worker)
 add_test(NAME worker_mpi COMMAND worker_mpi_test)
 set_tests_properties(worker_mpi PROPERTIES LABELS mpi TIMEOUT 300 RUN_SERIAL TRUE)
 
-autorig_test(worker_unit_test unit worker/worker_unit_test.cpp)
+autorig_test(worker_unit_test unit worker/worker_unit_test.cpp worker/batch_predict_job_test.cpp)
 target_link_libraries(worker_unit_test PRIVATE autorig::worker)

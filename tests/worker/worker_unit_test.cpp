@@ -608,9 +608,13 @@ TEST(UnpackDataset, ZipMembersAreWrittenFlatAndCannotEscape) {
   io::NpzWriter zip;
   ASSERT_TRUE(zip.add_encoded("chars/a", "AAA").ok());
   ASSERT_TRUE(zip.add_encoded("more/a", "BBBB").ok());
-  ASSERT_TRUE(zip.add_encoded("../../escape", "C").ok());
+  // The zip writer refuses names that leave the archive (core/io/zip_writer.h), so the
+  // hostile member is written under a same-length stand-in and renamed in the bytes.
+  ASSERT_TRUE(zip.add_encoded("xx/xx/escape", "C").ok());
   absl::StatusOr<std::string> bytes = zip.finish();
   ASSERT_TRUE(bytes.ok());
+  for (std::size_t at = bytes->find("xx/xx/escape"); at != std::string::npos; at = bytes->find("xx/xx/escape"))
+    bytes->replace(at, 5, "../..");
   const fs::path out = dir.path() / "data";
   absl::StatusOr<int> n = unpack_dataset(*bytes, "set.zip", out.string());
   ASSERT_TRUE(n.ok()) << n.status();
