@@ -138,9 +138,10 @@ void ProgressView::draw_bar(std::int64_t epoch, std::int64_t step,
   const int filled = std::clamp(static_cast<int>(frac * kWidth + 0.5), 0, kWidth);
   std::string bar(static_cast<std::size_t>(filled), '#');
   bar.append(static_cast<std::size_t>(kWidth - filled), '-');
-  std::string line = "[" + bar + "] epoch " + std::to_string(epoch) + "/" + std::to_string(epochs_) +
-                     " step " + std::to_string(step) + (steps_ > 0 ? "/" + std::to_string(steps_) : "") + " " +
-                     metrics_text(values);
+  // A batch-prediction job has no epochs: its steps are meshes.
+  std::string line = "[" + bar + "] " +
+                     (epochs_ > 0 ? "epoch " + std::to_string(epoch) + "/" + std::to_string(epochs_) + " step " : "mesh ") +
+                     std::to_string(step) + (steps_ > 0 ? "/" + std::to_string(steps_) : "") + " " + metrics_text(values);
   if (line.size() > 160) line.resize(160);
   std::fprintf(stderr, "\r\033[K%s", line.c_str());
   std::fflush(stderr);
