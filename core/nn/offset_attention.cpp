@@ -34,7 +34,78 @@ int column_tasks(const ThreadPool* pool, Index n) {
   return pool == nullptr ? 1 : static_cast<int>(std::min<Index>(pool->threads(), std::max<Index>(1, n / 64)));
 }
 
+// Softmax of each column of e (in place) with the sum of the columns added to `colsum`.
+template <class T, class E, class S>
+void softmax_columns_accumulate(E&& e, Index c0, Index c1, S&& colsum) {
+  for (Index i = c0; i < c1; ++i) {
+    auto col = e.col(i);
+    const T m = col.maxCoeff();
+    col = (col.array() - m).exp();
+    col /= col.sum();
+    colsum += col;
+  }
+}
+
 }  // namespace
+
+template <class T>
+void OffsetAttention<T>::store_maps() {
+  const Mat<T>& q = q_conv_.output();
+  const Mat<T>& k = k_conv_.output();
+  attn_.resize(static_cast<std::size_t>(batch_));
+  ThreadPool* pool = store_->pool();
+  const int tasks = column_tasks(pool, n_);
+  partial_.resize(n_, tasks);
+  for (Index b = 0; b < batch_; ++b) {
+    // Stored transposed, Aᵀ (key j × query i): the softmax over keys is a sweep down each
+    // column, and the sums over queries (s_j) a sum of columns.
+    Mat<T>& at = attn_[static_cast<std::size_t>(b)];
+    matmul(pool, Op::kT, k.middleCols(b * n_, n_), Op::kN, q.middleCols(b * n_, n_), at);  // energyᵀ
+    auto sweep = [&](int t) {
+      const auto [c0, c1] = task_columns(t, tasks, n_);
+      partial_.col(t).setZero();
+      softmax_columns_accumulate<T>(at, c0, c1, partial_.col(t));
+    };
+    if (tasks == 1) sweep(0);
+    else pool->run(tasks, sweep);
+    colsum_.col(b) = partial_.rowwise().sum().array() + T(kColumnEps);
+  }
+  maps_stored_ = true;
+}
+
+template <class T>
+void OffsetAttention<T>::stream_sample(Index b) {
+  const auto q = q_conv_.output().middleCols(b * n_, n_);  // C/4 × N
+  const auto k = k_conv_.output().middleCols(b * n_, n_);  // C/4 × N
+  const auto v = v_conv_.output().middleCols(b * n_, n_);  // C × N
+  const Index blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
+  ThreadPool* pool = store_->pool();
+  const int tasks = pool == nullptr ? 1 : static_cast<int>(std::min<Index>(pool->threads(), blocks));
+  task_energy_.resize(static_cast<std::size_t>(tasks));
+  task_xr_.resize(static_cast<std::size_t>(tasks));
+  partial_.resize(n_, tasks);
+  auto run = [&](int t) {
+    Mat<T>& e = task_energy_[static_cast<std::size_t>(t)];  // N × block: keys × queries
+    Mat<T>& xr = task_xr_[static_cast<std::size_t>(t)];     // C × N
+    e.resize(n_, kQueryBlock);
+    xr.setZero(v.rows(), n_);
+    partial_.col(t).setZero();
+    for (Index blk = blocks * t / tasks; blk < blocks * (t + 1) / tasks; ++blk) {
+      const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
+      auto et = e.leftCols(w);
+      matmul(nullptr, Op::kT, k, Op::kN, q.middleCols(i0, w), et);  // energyᵀ of these queries
+      softmax_columns_accumulate<T>(et, 0, w, partial_.col(t));
+      matmul(nullptr, Op::kN, v.middleCols(i0, w), Op::kT, et, xr, T(1), T(1));  // += v_I · A_I
+    }
+  };
+  if (tasks == 1) run(0);
+  else pool->run(tasks, run);
+  auto xr = xr_.middleCols(b * n_, n_);
+  xr = task_xr_[0];
+  for (int t = 1; t < tasks; ++t) xr += task_xr_[static_cast<std::size_t>(t)];
+  const Vec<T> s = partial_.rowwise().sum().array() + T(kColumnEps);
+  xr.array().rowwise() /= s.transpose().array();  // · diag(1/s) = v · Â
+}
 
 template <class T>
 const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, Index batch,
@@ -44,40 +115,22 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
   batch_ = batch;
   n_ = x.cols() / batch;
   h_ = x + xyz_proj_.forward(xyz);
-  const Mat<T>& q = q_conv_.forward(h_);
-  const Mat<T>& k = k_conv_.forward(h_);
+  q_conv_.forward(h_);
+  k_conv_.forward(h_);
   const Mat<T>& v = v_conv_.forward(h_);
-  attn_.resize(static_cast<std::size_t>(batch));
   colsum_.resize(n_, batch);
   xr_.resize(h_.rows(), h_.cols());
-  ThreadPool* pool = store_->pool();
-  const int tasks = column_tasks(pool, n_);
-  partial_.resize(n_, tasks);
-  for (Index b = 0; b < batch; ++b) {
-    // Stored transposed, Aᵀ (key j × query i): the softmax over keys is a sweep down each
-    // column, and the sums over queries (s_j) a sum of columns.
-    Mat<T>& at = attn_[static_cast<std::size_t>(b)];
-    matmul(pool, Op::kT, k.middleCols(b * n_, n_), Op::kN, q.middleCols(b * n_, n_), at);  // energyᵀ
-    auto sweep = [&](int t) {
-      const auto [c0, c1] = task_columns(t, tasks, n_);
-      auto part = partial_.col(t);
-      part.setZero();
-      for (Index i = c0; i < c1; ++i) {
-        auto col = at.col(i);
-        const T m = col.maxCoeff();
-        col = (col.array() - m).exp();
-        col /= col.sum();
-        part += col;
-      }
-    };
-    if (tasks == 1) sweep(0);
-    else pool->run(tasks, sweep);
-    auto s = colsum_.col(b);
-    s = partial_.rowwise().sum();
-    s.array() += T(kColumnEps);
-    auto xr = xr_.middleCols(b * n_, n_);
-    matmul(pool, Op::kN, v.middleCols(b * n_, n_), Op::kT, at, xr);  // v · A
-    xr.array().rowwise() /= s.transpose().array();                  // · diag(1/s) = v · Â
+  if (mode == Mode::kInfer) {
+    // No N × N map is kept: a backward after this (frozen-BN training, tests) rebuilds them.
+    maps_stored_ = false;
+    for (Index b = 0; b < batch; ++b) stream_sample(b);
+  } else {
+    store_maps();
+    for (Index b = 0; b < batch; ++b) {
+      auto xr = xr_.middleCols(b * n_, n_);
+      matmul(store_->pool(), Op::kN, v.middleCols(b * n_, n_), Op::kT, attn_[static_cast<std::size_t>(b)], xr);  // v · A
+      xr.array().rowwise() /= colsum_.col(b).transpose().array();  // · diag(1/s) = v · Â
+    }
   }
   diff_ = h_ - xr_;
   activation_forward<T>(Activation::kReLU, after_norm_.forward(trans_conv_.forward(diff_), mode), r_);
@@ -87,6 +140,7 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
 
 template <class T>
 const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
+  if (!maps_stored_) store_maps();
   activation_backward<T>(Activation::kReLU, r_, dy, dr_);
   const Mat<T>& dd = trans_conv_.backward(after_norm_.backward(dr_));  // d(h − x_r)
   dh_ = dy + dd;

@@ -11,6 +11,8 @@
 // Â is never formed: x_r = (v · A) · diag(1/s), so the N × N map gets one softmax sweep per
 // sample (column by column, in cache, the column sums s accumulated on the way) instead of
 // three more passes over N² values; the sweeps are split over the pool by columns.
+// Inference keeps no map at all: blocks of kQueryBlock queries at a time, energy, softmax and
+// x_r += v_I · A_I while the block is in cache, split over the pool by blocks.
 #pragma once
 
 #include "core/nn/batchnorm.h"
@@ -25,14 +27,20 @@ template <class T>
 class OffsetAttention {
  public:
   static constexpr double kColumnEps = 1e-9;
+  static constexpr Index kQueryBlock = 128;  // inference: queries per streamed block
 
   OffsetAttention(ParamStore<T>& store, const std::string& name, Index channels);
 
   const Mat<T>& forward(const Mat<T>& x, const Mat<T>& xyz, Index batch, Mode mode);
   // dy: C × (B·N) → dx: C × (B·N).  (xyz is data: no gradient.)
   const Mat<T>& backward(const Mat<T>& dy);
+  // x_r = v · Â of the last forward, C × (B·N) (the same in both modes: before the BN).
+  const Mat<T>& attention_output() const { return xr_; }
 
  private:
+  void store_maps();            // attn_ and colsum_ of every sample from q and k
+  void stream_sample(Index b);  // inference: xr_ of sample b without a map
+
   ParamStore<T>* store_;
   Dense<T> xyz_proj_, q_conv_, k_conv_, v_conv_, trans_conv_;
   BatchNorm<T> after_norm_;
@@ -40,7 +48,9 @@ class OffsetAttention {
   Mat<T> h_;                  // C × (B·N)
   std::vector<Mat<T>> attn_;  // B of N × N: Aᵀ (row: key j, column: query i), before the renormalization
   Mat<T> colsum_;             // N × B: 1e-9 + Σᵢ A(i,j)
+  bool maps_stored_ = false;  // attn_ / colsum_ belong to the last forward
   Mat<T> partial_;            // N × tasks: per-task partial sums over columns
+  std::vector<Mat<T>> task_energy_, task_xr_;  // inference, per task: N × kQueryBlock, C × N
   Mat<T> xr_, diff_, y_;      // C × (B·N)
   Mat<T> r_;                  // C × (B·N): ReLU(BN(trans_conv(h − x_r)))
   // backward scratch

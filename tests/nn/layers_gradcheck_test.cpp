@@ -154,6 +154,25 @@ TEST_P(Modes, OffsetAttentionOnAPoolEqualsOneThread) {
   EXPECT_GT(grads[0].cwiseAbs().maxCoeff(), 0);
 }
 
+// Inference streams blocks of 128 queries without a map; 300 points make two full blocks and
+// a partial one.  It must compute the x_r of the stored-map path, on one thread and on two.
+TEST(OffsetAttentionInference, StreamedBlocksEqualTheStoredMaps) {
+  ThreadPool pool(2);
+  const M x = random_matrix(8, 2 * 300, 12);
+  const M xyz = random_matrix(3, 2 * 300, 13);
+  for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
+    ParamStore<double> store;
+    OffsetAttention<double> sa(store, "sa", 8);
+    store.finalize(11);
+    store.set_pool(p);
+    sa.forward(x, xyz, 2, Mode::kTrain);
+    const M stored = sa.attention_output();
+    sa.forward(x, xyz, 2, Mode::kInfer);
+    EXPECT_LT((sa.attention_output() - stored).cwiseAbs().maxCoeff(), 1e-12) << (p ? "pool" : "one thread");
+    EXPECT_GT(stored.cwiseAbs().maxCoeff(), 0);
+  }
+}
+
 TEST_P(Modes, SampleAndGroupThenLocalOp) {
   ParamStore<double> store;
   LocalOp<double> local(store, "local", 2 * 3, 5);
