@@ -25,13 +25,25 @@ OffsetAttention<T>::OffsetAttention(ParamStore<T>& store, const std::string& nam
 
 namespace {
 
-// Columns [c0, c1) of task t of `tasks` over n columns.
-std::pair<Index, Index> task_columns(int t, int tasks, Index n) {
-  return {n * t / tasks, n * (t + 1) / tasks};
+// The sums over columns are split into lanes fixed by the sizes alone, each with its own
+// partial sum, added in lane order: the result is the same for any number of threads.
+constexpr Index kMaxLanes = 8;
+
+// Columns [c0, c1) of lane t of `lanes` over n columns.
+std::pair<Index, Index> lane_columns(int t, int lanes, Index n) {
+  return {n * t / lanes, n * (t + 1) / lanes};
 }
 
-int column_tasks(const ThreadPool* pool, Index n) {
-  return pool == nullptr ? 1 : static_cast<int>(std::min<Index>(pool->threads(), std::max<Index>(1, n / 64)));
+int column_lanes(Index n) { return static_cast<int>(std::clamp<Index>(n / 64, 1, kMaxLanes)); }
+
+// fn(lane) for every lane, on the pool when there is one.
+template <class Fn>
+void for_lanes(ThreadPool* pool, int lanes, Fn&& fn) {
+  if (pool == nullptr) {
+    for (int t = 0; t < lanes; ++t) fn(t);
+  } else {
+    pool->run(lanes, fn);
+  }
 }
 
 // Softmax of each column of e (in place) with the sum of the columns added to `colsum`.
@@ -54,20 +66,18 @@ void OffsetAttention<T>::store_maps() {
   const Mat<T>& k = k_conv_.output();
   attn_.resize(static_cast<std::size_t>(batch_));
   ThreadPool* pool = store_->pool();
-  const int tasks = column_tasks(pool, n_);
-  partial_.resize(n_, tasks);
+  const int lanes = column_lanes(n_);
+  partial_.resize(n_, lanes);
   for (Index b = 0; b < batch_; ++b) {
     // Stored transposed, Aᵀ (key j × query i): the softmax over keys is a sweep down each
     // column, and the sums over queries (s_j) a sum of columns.
     Mat<T>& at = attn_[static_cast<std::size_t>(b)];
     matmul(pool, Op::kT, k.middleCols(b * n_, n_), Op::kN, q.middleCols(b * n_, n_), at);  // energyᵀ
-    auto sweep = [&](int t) {
-      const auto [c0, c1] = task_columns(t, tasks, n_);
+    for_lanes(pool, lanes, [&](int t) {
+      const auto [c0, c1] = lane_columns(t, lanes, n_);
       partial_.col(t).setZero();
       softmax_columns_accumulate<T>(at, c0, c1, partial_.col(t));
-    };
-    if (tasks == 1) sweep(0);
-    else pool->run(tasks, sweep);
+    });
     colsum_.col(b) = partial_.rowwise().sum().array() + T(kColumnEps);
   }
   maps_stored_ = true;
@@ -80,30 +90,29 @@ void OffsetAttention<T>::stream_sample(Index b) {
   const auto v = v_conv_.output().middleCols(b * n_, n_);  // C × N
   const Index blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
   ThreadPool* pool = store_->pool();
-  const int tasks = pool == nullptr ? 1 : static_cast<int>(std::min<Index>(pool->threads(), blocks));
-  task_energy_.resize(static_cast<std::size_t>(tasks));
-  task_xr_.resize(static_cast<std::size_t>(tasks));
-  partial_.resize(n_, tasks);
-  auto run = [&](int t) {
-    Mat<T>& e = task_energy_[static_cast<std::size_t>(t)];  // N × block: keys × queries
-    Mat<T>& xr = task_xr_[static_cast<std::size_t>(t)];     // C × N
+  const int lanes = static_cast<int>(std::min(blocks, kMaxLanes));
+  lane_energy_.resize(static_cast<std::size_t>(lanes));
+  lane_xr_.resize(static_cast<std::size_t>(lanes));
+  partial_.resize(n_, lanes);
+  for_lanes(pool, lanes, [&](int t) {
+    Mat<T>& e = lane_energy_[static_cast<std::size_t>(t)];  // N × block: keys × queries
+    Mat<T>& xr = lane_xr_[static_cast<std::size_t>(t)];     // C × N
     e.resize(n_, kQueryBlock);
     xr.setZero(v.rows(), n_);
     partial_.col(t).setZero();
-    for (Index blk = blocks * t / tasks; blk < blocks * (t + 1) / tasks; ++blk) {
+    for (Index blk = blocks * t / lanes; blk < blocks * (t + 1) / lanes; ++blk) {
       const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
       auto et = e.leftCols(w);
       matmul(nullptr, Op::kT, k, Op::kN, q.middleCols(i0, w), et);  // energyᵀ of these queries
       softmax_columns_accumulate<T>(et, 0, w, partial_.col(t));
       matmul(nullptr, Op::kN, v.middleCols(i0, w), Op::kT, et, xr, T(1), T(1));  // += v_I · A_I
     }
-  };
-  if (tasks == 1) run(0);
-  else pool->run(tasks, run);
+  });
   auto xr = xr_.middleCols(b * n_, n_);
-  xr = task_xr_[0];
-  for (int t = 1; t < tasks; ++t) xr += task_xr_[static_cast<std::size_t>(t)];
-  const Vec<T> s = partial_.rowwise().sum().array() + T(kColumnEps);
+  xr = lane_xr_[0];
+  for (int t = 1; t < lanes; ++t) xr += lane_xr_[static_cast<std::size_t>(t)];
+  auto s = colsum_.col(b);
+  s = partial_.rowwise().sum().array() + T(kColumnEps);
   xr.array().rowwise() /= s.transpose().array();  // · diag(1/s) = v · Â
 }
 
@@ -151,8 +160,8 @@ const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
   dk_.resize(k.rows(), k.cols());
   dv_.resize(v.rows(), v.cols());
   ThreadPool* pool = store_->pool();
-  const int tasks = column_tasks(pool, n_);
-  partial_.resize(n_, tasks);
+  const int lanes = column_lanes(n_);
+  partial_.resize(n_, lanes);
   for (Index b = 0; b < batch_; ++b) {
     const Mat<T>& at = attn_[static_cast<std::size_t>(b)];  // Aᵀ
     const auto s = colsum_.col(b);
@@ -165,26 +174,22 @@ const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
     // Through the renormalization, Â(i,j) = A(i,j) / s_j (row j of the transposes):
     //   dA(i,j) = (dÂ(i,j) − dot_j) / s_j,   dot_j = Σ_k dÂ(k,j)·A(k,j) / s_j,
     // then through the softmax of column i:  dE(j,i) = A(j,i)·(dA(j,i) − Σ_j' dA(j',i)·A(j',i)).
-    auto row_dots = [&](int t) {
-      const auto [c0, c1] = task_columns(t, tasks, n_);
+    for_lanes(pool, lanes, [&](int t) {
+      const auto [c0, c1] = lane_columns(t, lanes, n_);
       auto part = partial_.col(t);
       part.setZero();
       for (Index i = c0; i < c1; ++i) part += d_attn_.col(i).cwiseProduct(at.col(i));
-    };
-    if (tasks == 1) row_dots(0);
-    else pool->run(tasks, row_dots);
+    });
     dot_ = partial_.rowwise().sum().cwiseQuotient(s);
-    auto through_softmax = [&](int t) {
-      const auto [c0, c1] = task_columns(t, tasks, n_);
+    for_lanes(pool, lanes, [&](int t) {  // columns are independent here
+      const auto [c0, c1] = lane_columns(t, lanes, n_);
       for (Index i = c0; i < c1; ++i) {
         auto g = d_attn_.col(i);
         g = (g - dot_).cwiseQuotient(s);
         const T inner = g.dot(at.col(i));
         g = at.col(i).cwiseProduct((g.array() - inner).matrix());
       }
-    };
-    if (tasks == 1) through_softmax(0);
-    else pool->run(tasks, through_softmax);
+    });
     auto dq = dq_.middleCols(b * n_, n_);
     auto dk = dk_.middleCols(b * n_, n_);
     matmul(pool, Op::kN, k.middleCols(b * n_, n_), Op::kN, d_attn_, dq);  // dq = k · dEᵀ

@@ -49,8 +49,8 @@ class OffsetAttention {
   std::vector<Mat<T>> attn_;  // B of N × N: Aᵀ (row: key j, column: query i), before the renormalization
   Mat<T> colsum_;             // N × B: 1e-9 + Σᵢ A(i,j)
   bool maps_stored_ = false;  // attn_ / colsum_ belong to the last forward
-  Mat<T> partial_;            // N × tasks: per-task partial sums over columns
-  std::vector<Mat<T>> task_energy_, task_xr_;  // inference, per task: N × kQueryBlock, C × N
+  Mat<T> partial_;            // N × lanes: per-lane partial sums over columns
+  std::vector<Mat<T>> lane_energy_, lane_xr_;  // inference, per lane: N × kQueryBlock, C × N
   Mat<T> xr_, diff_, y_;      // C × (B·N)
   Mat<T> r_;                  // C × (B·N): ReLU(BN(trans_conv(h − x_r)))
   // backward scratch

@@ -130,8 +130,8 @@ TEST_P(Modes, OffsetAttention) {
               [&](const M& r) { return &sa.backward(r); }, "offset_attention");
 }
 
-// 160 points: the softmax sweeps are split over a 2-thread pool (at least 64 columns a
-// task); the split must not change the outputs or any gradient (the math is checked above).
+// 160 points: the softmax sweeps run in lanes on a 2-thread pool; lanes are fixed by the sizes,
+// so the pool must not change a bit of the outputs or gradients (the math is checked above).
 TEST_P(Modes, OffsetAttentionOnAPoolEqualsOneThread) {
   ThreadPool pool(2);
   const M x = random_matrix(8, 2 * 160, 12);
@@ -148,9 +148,9 @@ TEST_P(Modes, OffsetAttentionOnAPoolEqualsOneThread) {
     dx[pooled] = sa.backward(dy);
     grads[pooled] = MatMap<double>(store.grads(), store.size(), 1);
   }
-  EXPECT_LT((out[1] - out[0]).cwiseAbs().maxCoeff(), 1e-12);
-  EXPECT_LT((dx[1] - dx[0]).cwiseAbs().maxCoeff(), 1e-12);
-  EXPECT_LT((grads[1] - grads[0]).cwiseAbs().maxCoeff(), 1e-12 * (1 + grads[0].cwiseAbs().maxCoeff()));
+  EXPECT_EQ(out[1], out[0]);
+  EXPECT_EQ(dx[1], dx[0]);
+  EXPECT_EQ(grads[1], grads[0]);
   EXPECT_GT(grads[0].cwiseAbs().maxCoeff(), 0);
 }
 
@@ -160,6 +160,7 @@ TEST(OffsetAttentionInference, StreamedBlocksEqualTheStoredMaps) {
   ThreadPool pool(2);
   const M x = random_matrix(8, 2 * 300, 12);
   const M xyz = random_matrix(3, 2 * 300, 13);
+  M one_thread;
   for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
     ParamStore<double> store;
     OffsetAttention<double> sa(store, "sa", 8);
@@ -170,6 +171,8 @@ TEST(OffsetAttentionInference, StreamedBlocksEqualTheStoredMaps) {
     sa.forward(x, xyz, 2, Mode::kInfer);
     EXPECT_LT((sa.attention_output() - stored).cwiseAbs().maxCoeff(), 1e-12) << (p ? "pool" : "one thread");
     EXPECT_GT(stored.cwiseAbs().maxCoeff(), 0);
+    if (p == nullptr) one_thread = sa.attention_output();
+    else EXPECT_EQ(sa.attention_output(), one_thread);  // bit for bit on the pool
   }
 }
 
