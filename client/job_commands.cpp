@@ -89,6 +89,19 @@ int follow_job(ServiceClient& client, const std::string& job_id, std::uint64_t a
   return end.state() == v1::JOB_STATE_SUCCEEDED ? exit_code::kOk : exit_code::kJobNotSucceeded;
 }
 
+v1::SubmitJobResponse submit_job(ServiceClient& client, const v1::SubmitJobRequest& request) {
+  v1::SubmitJobResponse response;
+  for (int attempt = 1;; ++attempt) {
+    auto ctx = client.context();
+    const grpc::Status st = client.stub().SubmitJob(ctx.get(), request, &response);
+    if (st.ok()) return response;
+    if (st.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= 4) client.check(st, "SubmitJob");
+    spdlog::warn("event=submit_retry key={} attempt={} error=\"{}\"", request.idempotency_key(), attempt,
+                 st.error_message());
+    std::this_thread::sleep_for(std::chrono::milliseconds(500 * attempt));
+  }
+}
+
 int run_train(const std::vector<std::string>& raw) {
   std::vector<std::string> args = raw;
   const ConnectionOptions conn = take_connection_options(args);
@@ -141,16 +154,7 @@ int run_train(const std::vector<std::string>& raw) {
   v1::SubmitJobRequest request;
   request.set_idempotency_key(key);
   *request.mutable_spec()->mutable_train() = spec;
-  v1::SubmitJobResponse response;
-  // The same key makes a retry safe: a submit that reached the server returns that job.
-  for (int attempt = 1;; ++attempt) {
-    auto ctx = client.context();
-    const grpc::Status st = client.stub().SubmitJob(ctx.get(), request, &response);
-    if (st.ok()) break;
-    if (st.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= 4) client.check(st, "SubmitJob");
-    spdlog::warn("event=submit_retry key={} attempt={} error=\"{}\"", key, attempt, st.error_message());
-    std::this_thread::sleep_for(std::chrono::milliseconds(500 * attempt));
-  }
+  const v1::SubmitJobResponse response = submit_job(client, request);
   if (conn.json) {
     std::printf("%s\n", nlohmann::json{{"job_id", response.job_id()}, {"created", response.created()},
                                        {"idempotency_key", key}}.dump().c_str());

@@ -24,6 +24,11 @@ namespace autorig::client {
 int follow_job(ServiceClient& client, const std::string& job_id, std::uint64_t after, bool json,
                autorig::v1::Job* final_job = nullptr);
 
+// SubmitJob, retried while the server is UNAVAILABLE (up to 4 attempts): the idempotency key
+// makes a retry of a submit that did reach the server return that same job.  Other errors
+// throw CommandError through ServiceClient::check.
+autorig::v1::SubmitJobResponse submit_job(ServiceClient& client, const autorig::v1::SubmitJobRequest& request);
+
 int run_train(const std::vector<std::string>& args);
 int run_watch(const std::vector<std::string>& args);
 int run_jobs(const std::vector<std::string>& args);

@@ -11,14 +11,12 @@
 #include "core/mesh/zip_reader.h"
 
 #include <nlohmann/json.hpp>
-#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <filesystem>
 #include <random>
-#include <thread>
 #include <unistd.h>
 
 namespace autorig::client {
@@ -154,15 +152,7 @@ int run_predict_job(const std::vector<std::string>& raw) {
   v1::SubmitJobRequest request;
   request.set_idempotency_key(key);
   *request.mutable_spec()->mutable_batch_predict() = spec;
-  v1::SubmitJobResponse response;
-  for (int attempt = 1;; ++attempt) {
-    auto ctx = client.context();
-    const grpc::Status st = client.stub().SubmitJob(ctx.get(), request, &response);
-    if (st.ok()) break;
-    if (st.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= 4) client.check(st, "SubmitJob");
-    spdlog::warn("event=submit_retry key={} attempt={} error=\"{}\"", key, attempt, st.error_message());
-    std::this_thread::sleep_for(std::chrono::milliseconds(500 * attempt));
-  }
+  const v1::SubmitJobResponse response = submit_job(client, request);
   if (conn.json) {
     std::printf("%s\n", nlohmann::json{{"job_id", response.job_id()}, {"created", response.created()},
                                        {"idempotency_key", key}, {"dataset_id", spec.dataset_id()}}

@@ -1,5 +1,7 @@
 #include "core/io/npz_writer.h"
 
+#include "core/io/little_endian.h"
+
 #include "absl/strings/str_cat.h"
 
 #include <limits>
@@ -8,15 +10,6 @@ namespace autorig::io {
 namespace {
 
 using absl::StrCat;
-
-void put16(std::string& s, std::uint32_t v) {
-  s.push_back(static_cast<char>(v & 0xFF));
-  s.push_back(static_cast<char>((v >> 8) & 0xFF));
-}
-void put32(std::string& s, std::uint32_t v) {
-  put16(s, v & 0xFFFF);
-  put16(s, v >> 16);
-}
 
 // An .npy image with numpy's own header layout: the dict, spaces, '\n', padded so the data
 // starts at a multiple of 64 (numpy adds a full 64 when already aligned).

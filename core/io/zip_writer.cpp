@@ -1,5 +1,7 @@
 #include "core/io/zip_writer.h"
 
+#include "core/io/little_endian.h"
+
 #include "absl/strings/str_cat.h"
 
 #include <zlib.h>
@@ -12,15 +14,6 @@ namespace autorig::io {
 namespace {
 
 using absl::StrCat;
-
-void put16(std::string& s, std::uint32_t v) {
-  s.push_back(static_cast<char>(v & 0xFF));
-  s.push_back(static_cast<char>((v >> 8) & 0xFF));
-}
-void put32(std::string& s, std::uint32_t v) {
-  put16(s, v & 0xFFFF);
-  put16(s, v >> 16);
-}
 
 // Raw deflate (no zlib header), as zip method 8 wants; empty on failure.
 std::string deflate_raw(const std::string& in) {

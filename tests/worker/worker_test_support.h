@@ -10,10 +10,21 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 
 namespace autorig::worker::testing {
+
+// A file's bytes ("" when it cannot be read).
+inline std::string read_all(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
 
 // A closed ellipsoid, `rings` × `slices` quads plus two poles, standing on y = 0 with the
 // given height (a person-sized blob: predictions need no real humanoid here).
