@@ -20,14 +20,6 @@ namespace {
 namespace fs = std::filesystem;
 namespace v1 = autorig::v1;
 
-std::string random_key() {
-  std::random_device rd;
-  static const char* kHex = "0123456789abcdef";
-  std::string k = "rigctl-";
-  for (int i = 0; i < 32; ++i) k += kHex[rd() & 15];
-  return k;
-}
-
 double parse_positive(const std::string& flag, const std::string& v) {
   char* end = nullptr;
   const double x = std::strtod(v.c_str(), &end);
@@ -89,6 +81,14 @@ int follow_job(ServiceClient& client, const std::string& job_id, std::uint64_t a
   return end.state() == v1::JOB_STATE_SUCCEEDED ? exit_code::kOk : exit_code::kJobNotSucceeded;
 }
 
+std::string random_idempotency_key(const std::string& prefix) {
+  std::random_device rd;
+  static const char* kHex = "0123456789abcdef";
+  std::string k = prefix;
+  for (int i = 0; i < 32; ++i) k += kHex[rd() & 15];
+  return k;
+}
+
 v1::SubmitJobResponse submit_job(ServiceClient& client, const v1::SubmitJobRequest& request) {
   v1::SubmitJobResponse response;
   for (int attempt = 1;; ++attempt) {
@@ -137,7 +137,7 @@ int run_train(const std::vector<std::string>& raw) {
     else throw std::invalid_argument("unknown option " + a);
   }
   if (spec.model().empty()) throw std::invalid_argument("--model NAME is required (e.g. ptcnn-skeleton)");
-  if (key.empty()) key = random_key();
+  if (key.empty()) key = random_idempotency_key("rigctl-");
   if (key.size() > 128) throw std::invalid_argument("--idempotency-key is at most 128 bytes");
 
   ServiceClient client(conn);

@@ -24,6 +24,9 @@ namespace autorig::client {
 int follow_job(ServiceClient& client, const std::string& job_id, std::uint64_t after, bool json,
                autorig::v1::Job* final_job = nullptr);
 
+// "<prefix>" + 32 random hex digits: the key of a submit the user did not name.
+std::string random_idempotency_key(const std::string& prefix);
+
 // SubmitJob, retried while the server is UNAVAILABLE (up to 4 attempts): the idempotency key
 // makes a retry of a submit that did reach the server return that same job.  Other errors
 // throw CommandError through ServiceClient::check.

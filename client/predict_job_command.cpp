@@ -16,7 +16,6 @@
 #include <cctype>
 #include <cstdio>
 #include <filesystem>
-#include <random>
 #include <unistd.h>
 
 namespace autorig::client {
@@ -24,14 +23,6 @@ namespace {
 
 namespace fs = std::filesystem;
 namespace v1 = autorig::v1;
-
-std::string random_key() {
-  std::random_device rd;
-  static const char* kHex = "0123456789abcdef";
-  std::string k = "rigctl-batch-";
-  for (int i = 0; i < 32; ++i) k += kHex[rd() & 15];
-  return k;
-}
 
 bool ends_with_zip(const std::string& path) {
   const std::string ext = fs::path(path).extension().string();
@@ -120,7 +111,7 @@ int run_predict_job(const std::vector<std::string>& raw) {
     else throw std::invalid_argument("one PATH or DATASET_ID, got a second: " + a);
   }
   if (input.empty()) throw std::invalid_argument("PATH (a directory of meshes, a zip or a mesh) or DATASET_ID is required");
-  if (key.empty()) key = random_key();
+  if (key.empty()) key = random_idempotency_key("rigctl-batch-");
   if (key.size() > 128) throw std::invalid_argument("--key is at most 128 bytes");
 
   ServiceClient client(conn);
