@@ -9,6 +9,7 @@
 // latency is the client's: from the call to its reply, including serialization; requests
 // that fail are counted by code and left out of the latency percentiles.
 #include "client/service_client.h"
+#include "client/uint_option.h"
 
 #include <nlohmann/json.hpp>
 
@@ -43,19 +44,6 @@ struct RunResult {
   std::map<std::uint32_t, std::uint64_t> batch_sizes;
   std::string first_error;
 };
-
-std::uint64_t parse_uint_option(const std::string& flag, const std::string& v, std::uint64_t max) {
-  std::size_t used = 0;
-  unsigned long long x = 0;
-  try {
-    x = std::stoull(v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || used != v.size() || v[0] == '-' || x > max)
-    throw std::invalid_argument(flag + " wants an integer in [0, " + std::to_string(max) + "], got \"" + v + "\"");
-  return x;
-}
 
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0;

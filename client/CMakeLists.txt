@@ -5,7 +5,7 @@ find_package(spdlog REQUIRED)
 # integration tests share it.
 add_library(autorig_client_service STATIC
   service_client.cpp subprocess.cpp http_get.cpp predict_output.cpp job_watch.cpp
-  artifact_commands.cpp)
+  artifact_commands.cpp uint_option.cpp)
 add_library(autorig::client_service ALIAS autorig_client_service)
 target_link_libraries(autorig_client_service
   PUBLIC autorig::core autorig::proto autorig::predict_layout spdlog::spdlog

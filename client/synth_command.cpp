@@ -61,19 +61,6 @@ double median(std::vector<double> v) {
 
 }  // namespace
 
-std::uint64_t parse_uint_option(const std::string& flag, const std::string& v, std::uint64_t max) {
-  std::size_t used = 0;
-  unsigned long long x = 0;
-  try {
-    x = std::stoull(v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || used != v.size() || v[0] == '-' || x > max)
-    throw std::invalid_argument(flag + " wants an integer in [0, " + std::to_string(max) + "], got \"" + v + "\"");
-  return x;
-}
-
 bool parse_synth_option(const std::vector<std::string>& args, std::size_t* i, synth::SynthOptions* o) {
   const std::string& flag = args[*i];
   const auto value = [&]() -> const std::string& {

@@ -14,6 +14,8 @@
 // only, and with writing).  Exit status: 0 written, 1 a write failed, 2 a bad command line.
 #pragma once
 
+#include "client/uint_option.h"  // parse_uint_option, used with the synth options
+
 #include "core/synth/humanoid.h"
 
 #include <cstddef>
@@ -26,9 +28,6 @@ namespace autorig::client {
 // Consumes the synth option at args[*i] (and its value) into `options`; false if args[*i]
 // is not a generator option.  Throws std::invalid_argument on a bad value.
 bool parse_synth_option(const std::vector<std::string>& args, std::size_t* i, synth::SynthOptions* options);
-
-// A non-negative integer option value ≤ max; throws std::invalid_argument naming `flag`.
-std::uint64_t parse_uint_option(const std::string& flag, const std::string& value, std::uint64_t max);
 
 int run_synth(const std::vector<std::string>& args);
 
