@@ -258,7 +258,7 @@ void add_env(nlohmann::json& j) {
   j["openmp"] = false;
 #endif
 #ifdef RIG_BENCH_HAS_ENGINE_GEMM
-  j["gemm"] = "eigen-sequential-kernels+engine-pool";
+  j["gemm"] = std::string(autorig::nn::float_gemm_kernel()) + "+engine-pool";
   j["gemm_threads"] = engine_pool().threads();
 #else
   j["gemm"] = "eigen";

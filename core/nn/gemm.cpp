@@ -1,10 +1,12 @@
 #include "core/nn/gemm.h"
 
+#include "core/nn/sgemm_avx512.h"
 #include "core/nn/thread_pool.h"
 
 #include <Eigen/Core>
 
 #include <stdexcept>
+#include <type_traits>
 #include <vector>
 
 namespace autorig::nn {
@@ -55,7 +57,13 @@ void kernel(Index m, Index n, Index k, T alpha, const T* a, Index lda, const T* 
 template <class T>
 void sequential(Op op_a, Op op_b, Index m, Index n, Index k, T alpha, const T* a, Index lda,
                 const T* b, Index ldb, T beta, T* c, Index ldc) {
-  // beta: the kernel accumulates, so scale (or clear) C first.
+  if constexpr (std::is_same_v<T, float>) {
+    if (sgemm_avx512_available()) {
+      sgemm_avx512(op_a, op_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
+      return;
+    }
+  }
+  // beta: Eigen's kernel accumulates, so scale (or clear) C first.
   if (beta != T(1)) {
     for (Index j = 0; j < n; ++j) {
       Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, 1>> col(c + j * ldc, m);
@@ -104,6 +112,10 @@ void gemm_impl(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, T 
 }
 
 }  // namespace
+
+const char* float_gemm_kernel() {
+  return sgemm_avx512_available() ? "avx512-packed-32x12" : "eigen-sequential";
+}
 
 void gemm(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, float alpha,
           const float* a, Index lda, const float* b, Index ldb, float beta, float* c, Index ldc) {

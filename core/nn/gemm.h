@@ -1,6 +1,7 @@
-// The GEMM path of the engine: Eigen's sequential kernels (vectorized for the build's
-// -march, AVX-512 here) with persistent packing buffers, split over the engine's thread
-// pool by slabs of C.  docs/engine.md has the measurements behind this choice.
+// The GEMM path of the engine, split over the engine's thread pool by slabs of C.  Each
+// slab runs a sequential kernel: for float in an AVX-512 build our own packed kernel
+// (sgemm_avx512.h), otherwise (double, or a build without AVX-512 such as x86-64-v3)
+// Eigen's sequential kernels with persistent packing buffers.  docs/engine.md has the measurements behind this choice.
 //
 //   C = alpha · op(A) · op(B) + beta · C      op(X) = X or Xᵀ
 // A, B, C are column-major Eigen matrices or blocks of them (outer stride = leading dim).
@@ -12,6 +13,9 @@ namespace autorig::nn {
 
 class ThreadPool;
 enum class Op { kN, kT };
+
+// What runs a float slab: "avx512-packed-32x12" or "eigen-sequential" (for reports).
+const char* float_gemm_kernel();
 
 // pool == nullptr runs on the calling thread.
 void gemm(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, float alpha,

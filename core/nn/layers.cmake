@@ -5,6 +5,7 @@ target_sources(autorig_core PRIVATE
   nn/dense.cpp
   nn/fused_local_op.cpp
   nn/gemm.cpp
+  nn/sgemm_avx512.cpp
   nn/grouping.cpp
   nn/multihead_attention.cpp
   nn/offset_attention.cpp

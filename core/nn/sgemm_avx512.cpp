@@ -1,0 +1,269 @@
+#include "core/nn/sgemm_avx512.h"
+
+#include <algorithm>
+#include <cstdlib>
+#include <memory>
+#include <new>
+
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
+
+namespace autorig::nn {
+
+#if defined(__AVX512F__)
+namespace {
+
+constexpr int kMr = 32;       // micro-tile rows: two zmm of C per column
+constexpr int kNr = 12;       // micro-tile columns: 24 accumulators + 2 A + 1 B registers
+constexpr Index kKc = 384;    // depth of a packed block: a B micro-panel (18 KiB) stays in L1
+constexpr Index kMc = 256;    // rows of the packed A block (384 KiB, in the 1 MiB L2)
+constexpr Index kNc = 3072;   // columns of the packed B panel (4.5 MiB, L3)
+static_assert(kMc % kMr == 0 && kNc % kNr == 0);
+
+// Per-thread packing buffers, 64-byte aligned, grown on demand and kept.
+class PackBuffer {
+ public:
+  float* get(std::size_t floats) {
+    if (floats > size_) {
+      data_.reset(static_cast<float*>(::operator new(floats * sizeof(float), std::align_val_t{64})));
+      size_ = floats;
+    }
+    return data_.get();
+  }
+
+ private:
+  struct Free {
+    void operator()(float* p) const { ::operator delete(p, std::align_val_t{64}); }
+  };
+  std::unique_ptr<float, Free> data_;
+  std::size_t size_ = 0;
+};
+
+__mmask16 low_mask(Index count) {  // the lowest min(count, 16) lanes
+  return count >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << std::max<Index>(count, 0)) - 1u);
+}
+
+// In-register transpose of 16 rows of 16 floats: r[i] lane j  →  r[j] lane i.
+void transpose16(__m512 r[16]) {
+  __m512 t[16];
+  for (int i = 0; i < 16; i += 2) {
+    t[i] = _mm512_unpacklo_ps(r[i], r[i + 1]);
+    t[i + 1] = _mm512_unpackhi_ps(r[i], r[i + 1]);
+  }
+  for (int i = 0; i < 16; i += 4) {
+    r[i] = _mm512_shuffle_ps(t[i], t[i + 2], 0x44);
+    r[i + 1] = _mm512_shuffle_ps(t[i], t[i + 2], 0xEE);
+    r[i + 2] = _mm512_shuffle_ps(t[i + 1], t[i + 3], 0x44);
+    r[i + 3] = _mm512_shuffle_ps(t[i + 1], t[i + 3], 0xEE);
+  }
+  for (int i = 0; i < 4; ++i) {  // 128-bit lanes: first exchange pairs 4 apart
+    t[i] = _mm512_shuffle_f32x4(r[i], r[i + 4], 0x88);
+    t[i + 4] = _mm512_shuffle_f32x4(r[i], r[i + 4], 0xDD);
+    t[i + 8] = _mm512_shuffle_f32x4(r[i + 8], r[i + 12], 0x88);
+    t[i + 12] = _mm512_shuffle_f32x4(r[i + 8], r[i + 12], 0xDD);
+  }
+  for (int i = 0; i < 4; ++i) {
+    r[i] = _mm512_shuffle_f32x4(t[i], t[i + 8], 0x88);
+    r[i + 8] = _mm512_shuffle_f32x4(t[i], t[i + 8], 0xDD);
+    r[i + 4] = _mm512_shuffle_f32x4(t[i + 4], t[i + 12], 0x88);
+    r[i + 12] = _mm512_shuffle_f32x4(t[i + 4], t[i + 12], 0xDD);
+  }
+}
+
+// Packs `rows` (≤ 16) strided vectors src + r·stride, each `len` (≤ 16) floats long, as
+// len rows of `width` floats at dst (dst row p = element p of every vector); lanes past
+// `rows` are zero.
+void pack_transposed16(const float* src, Index stride, Index rows, Index len, float* dst,
+                       Index dst_stride, __mmask16 store_mask) {
+  __m512 r[16];
+  const __mmask16 lm = low_mask(len);
+  for (Index i = 0; i < 16; ++i)
+    r[i] = i < rows ? _mm512_maskz_loadu_ps(lm, src + i * stride) : _mm512_setzero_ps();
+  transpose16(r);
+  for (Index p = 0; p < len; ++p) _mm512_mask_storeu_ps(dst + p * dst_stride, store_mask, r[p]);
+}
+
+// A block: rows [0, mc) × depth [0, kc) of op(A), from `a` already offset to (ic, pc).
+// Layout: strips of kMr rows, each kc × kMr (row p = the strip's 32 values at depth p).
+void pack_a(Op op, const float* a, Index lda, Index mc, Index kc, float* dst) {
+  for (Index i0 = 0; i0 < mc; i0 += kMr, dst += kc * kMr) {
+    const Index mr = std::min<Index>(kMr, mc - i0);
+    if (op == Op::kN) {  // column p of the strip is contiguous in A
+      const __mmask16 m0 = low_mask(mr), m1 = low_mask(mr - 16);
+      for (Index p = 0; p < kc; ++p) {
+        const float* s = a + i0 + p * lda;
+        _mm512_store_ps(dst + p * kMr, _mm512_maskz_loadu_ps(m0, s));
+        _mm512_store_ps(dst + p * kMr + 16, _mm512_maskz_loadu_ps(m1, s + 16));
+      }
+    } else {  // op(A)(i, p) = a[p + i·lda]: transpose 16 × 16 tiles
+      for (Index p0 = 0; p0 < kc; p0 += 16) {
+        const Index len = std::min<Index>(16, kc - p0);
+        for (Index h = 0; h < kMr; h += 16)
+          pack_transposed16(a + (i0 + h) * lda + p0, lda, std::clamp<Index>(mr - h, 0, 16), len,
+                            dst + p0 * kMr + h, kMr, 0xFFFF);
+      }
+    }
+  }
+}
+
+// B panel: depth [0, kc) × columns [0, nc) of op(B), from `b` already offset to (pc, jc).
+// Layout: strips of kNr columns, each kc × kNr (row p = the strip's 12 values at depth p).
+void pack_b(Op op, const float* b, Index ldb, Index kc, Index nc, float* dst) {
+  for (Index j0 = 0; j0 < nc; j0 += kNr, dst += kc * kNr) {
+    const Index nr = std::min<Index>(kNr, nc - j0);
+    if (op == Op::kT) {  // op(B)(p, j) = b[j + p·ldb]: row p of the strip is contiguous
+      const __mmask16 m = low_mask(nr);
+      for (Index p = 0; p < kc; ++p)
+        _mm512_mask_storeu_ps(dst + p * kNr, 0x0FFF, _mm512_maskz_loadu_ps(m, b + j0 + p * ldb));
+    } else {  // op(B)(p, j) = b[p + j·ldb]: transpose 12 columns × 16 depths at a time
+      for (Index p0 = 0; p0 < kc; p0 += 16)
+        pack_transposed16(b + j0 * ldb + p0, ldb, nr, std::min<Index>(16, kc - p0),
+                          dst + p0 * kNr, kNr, 0x0FFF);
+    }
+  }
+}
+
+// Where a micro-kernel reads its B strip: a packed strip (row p = 12 values) or, for
+// op(B) = B, the 12 columns of B in place (column j at b + j·ldb, contiguous in depth),
+// which saves a transposing copy of a B that is read once anyway.
+struct PackedB {
+  const float* p;
+  float at(Index j) const { return p[j]; }
+  void next() { p += kNr; }
+  void prefetch_next_strip(Index) const {}
+};
+struct ColumnsB {
+  const float *b0, *b4, *b8;  // columns 0, 4 and 8 of the strip at the current depth
+  Index ld, ld3;
+  float at(Index j) const {  // j is a constant after unrolling: base + {0,1,2,3}·ld
+    const float* base = j < 4 ? b0 : j < 8 ? b4 : b8;
+    const Index r = j % 4;
+    return r == 0 ? base[0] : r == 1 ? base[ld] : r == 2 ? base[2 * ld] : base[ld3];
+  }
+  void next() { ++b0, ++b4, ++b8; }
+  // Spread over the depth loop: one line of the next strip's columns (12 ld further on)
+  // per step, 12 of each 16 steps, so the strip is in L1 when its turn comes.
+  void prefetch_next_strip(Index p) const {
+    const Index j = p & 15;
+    if (j < kNr) _mm_prefetch(reinterpret_cast<const char*>(b0 + (kNr + j) * ld + 15 - j), _MM_HINT_T0);
+  }
+};
+
+// C tile (mr ≤ 32 rows × nr ≤ 12 columns at c) = alpha·Ã·B̃ + beta·C, where Ã is a packed
+// A strip and B̃ a B strip of depth kc.  beta_zero: C is written, never read.
+template <class BStrip>
+void micro_kernel(Index kc, const float* __restrict ap, BStrip bs, float* c, Index ldc, Index mr,
+                  Index nr, float alpha, float beta, bool beta_zero) {
+  __m512 lo[kNr], hi[kNr];
+#pragma GCC unroll 12
+  for (int j = 0; j < kNr; ++j) {
+    lo[j] = hi[j] = _mm512_setzero_ps();
+    if (j < nr) {  // the tile's two lines per column, wanted at the end
+      _mm_prefetch(reinterpret_cast<const char*>(c + j * ldc), _MM_HINT_T0);
+      _mm_prefetch(reinterpret_cast<const char*>(c + j * ldc + 16), _MM_HINT_T0);
+    }
+  }
+#pragma GCC unroll 2
+  for (Index p = 0; p < kc; ++p) {
+    const __m512 a0 = _mm512_load_ps(ap), a1 = _mm512_load_ps(ap + 16);
+    _mm_prefetch(reinterpret_cast<const char*>(ap + 8 * kMr), _MM_HINT_T0);
+#pragma GCC unroll 12
+    for (int j = 0; j < kNr; ++j) {
+      const __m512 bj = _mm512_set1_ps(bs.at(j));
+      lo[j] = _mm512_fmadd_ps(a0, bj, lo[j]);
+      hi[j] = _mm512_fmadd_ps(a1, bj, hi[j]);
+    }
+    bs.prefetch_next_strip(p);
+    ap += kMr;
+    bs.next();
+  }
+  const __mmask16 m0 = low_mask(mr), m1 = low_mask(mr - 16);
+  const __m512 va = _mm512_set1_ps(alpha), vb = _mm512_set1_ps(beta);
+#pragma GCC unroll 12
+  for (int j = 0; j < kNr; ++j) {
+    if (j >= nr) break;
+    float* cj = c + j * ldc;
+    __m512 r0 = _mm512_mul_ps(va, lo[j]), r1 = _mm512_mul_ps(va, hi[j]);
+    if (!beta_zero) {
+      r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, cj), r0);
+      r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cj + 16), r1);
+    }
+    _mm512_mask_storeu_ps(cj, m0, r0);
+    _mm512_mask_storeu_ps(cj + 16, m1, r1);
+  }
+}
+
+void scale_c(Index m, Index n, float beta, float* c, Index ldc) {
+  for (Index j = 0; j < n; ++j) {
+    float* cj = c + j * ldc;
+    if (beta == 0.0f) std::fill(cj, cj + m, 0.0f);
+    else for (Index i = 0; i < m; ++i) cj[i] *= beta;
+  }
+}
+
+}  // namespace
+
+bool sgemm_avx512_available() { return true; }
+
+void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, const float* a,
+                  Index lda, const float* b, Index ldb, float beta, float* c, Index ldc) {
+  if (m == 0 || n == 0) return;
+  if (k == 0 || alpha == 0.0f) {
+    if (beta != 1.0f) scale_c(m, n, beta, c, ldc);
+    return;
+  }
+  thread_local PackBuffer a_buf, b_buf;
+  const Index kc_max = std::min(k, kKc);
+  float* ap = a_buf.get(static_cast<std::size_t>(kc_max * kMc));
+  float* bp = b_buf.get(static_cast<std::size_t>(kc_max * kNc));
+  // Where element (i, p) of op(A) and (p, j) of op(B) live.
+  const auto a_at = [&](Index i, Index p) { return op_a == Op::kN ? a + i + p * lda : a + p + i * lda; };
+  const auto b_at = [&](Index p, Index j) { return op_b == Op::kN ? b + p + j * ldb : b + j + p * ldb; };
+  for (Index jc = 0; jc < n; jc += kNc) {
+    const Index nc = std::min(kNc, n - jc);
+    // Full 12-column strips of an untransposed B are read in place when A is one block
+    // (so each strip is read once); the rest is packed.
+    const Index direct = op_b == Op::kN && m <= kMc ? nc - nc % kNr : 0;
+    for (Index pc = 0; pc < k; pc += kKc) {
+      const Index kc = std::min(kKc, k - pc);
+      const bool first = pc == 0;
+      const float beta_eff = first ? beta : 1.0f;
+      const bool beta_zero = first && beta == 0.0f;
+      if (direct < nc) pack_b(op_b, b_at(pc, jc + direct), ldb, kc, nc - direct, bp);
+      for (Index ic = 0; ic < m; ic += kMc) {
+        const Index mc = std::min(kMc, m - ic);
+        pack_a(op_a, a_at(ic, pc), lda, mc, kc, ap);
+        for (Index jr = 0; jr < nc; jr += kNr) {
+          float* cs = c + ic + (jc + jr) * ldc;
+          const Index nr = std::min<Index>(kNr, nc - jr);
+          for (Index ir = 0; ir < mc; ir += kMr) {
+            const float* as = ap + (ir / kMr) * kc * kMr;
+            const Index mr = std::min<Index>(kMr, mc - ir);
+            if (jr < direct) {
+              const float* b0 = b_at(pc, jc + jr);
+              micro_kernel(kc, as, ColumnsB{b0, b0 + 4 * ldb, b0 + 8 * ldb, ldb, 3 * ldb},
+                           cs + ir, ldc, mr, nr, alpha, beta_eff, beta_zero);
+            } else {
+              micro_kernel(kc, as, PackedB{bp + ((jr - direct) / kNr) * kc * kNr}, cs + ir, ldc,
+                           mr, nr, alpha, beta_eff, beta_zero);
+            }
+          }
+        }
+      }
+    }
+  }
+}
+
+#else  // no AVX-512 in this build: gemm.cpp keeps Eigen's kernels
+
+bool sgemm_avx512_available() { return false; }
+
+void sgemm_avx512(Op, Op, Index, Index, Index, float, const float*, Index, const float*, Index,
+                  float, float*, Index) {
+  std::abort();
+}
+
+#endif
+
+}  // namespace autorig::nn

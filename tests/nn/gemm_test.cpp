@@ -1,0 +1,159 @@
+// nn::gemm against a double-precision loop: every op(A)/op(B) combination, edge sizes
+// around the micro-tile (32 × 12) and the packed blocks, padded leading dimensions,
+// alpha/beta, and the split over the pool.
+#include "core/nn/gemm.h"
+#include "core/nn/thread_pool.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+#include <vector>
+
+namespace autorig::nn {
+namespace {
+
+struct Case {
+  Op op_a, op_b;
+  Index m, n, k, lda, ldb, ldc;
+  float alpha, beta;
+};
+
+struct Operands {
+  std::vector<float> a, b, c;
+};
+
+Operands random_operands(const Case& t, std::mt19937& rng) {
+  std::uniform_real_distribution<float> u(-1, 1);
+  Operands o;
+  o.a.resize(static_cast<std::size_t>(t.lda * (t.op_a == Op::kN ? t.k : t.m)));
+  o.b.resize(static_cast<std::size_t>(t.ldb * (t.op_b == Op::kN ? t.n : t.k)));
+  o.c.resize(static_cast<std::size_t>(t.ldc * t.n));
+  for (auto* v : {&o.a, &o.b, &o.c})
+    for (float& x : *v) x = u(rng);
+  return o;
+}
+
+// The expected C: alpha·op(A)·op(B) + beta·C in double; rows past m keep their values.
+std::vector<float> reference(const Case& t, const Operands& o) {
+  std::vector<float> r = o.c;
+  for (Index j = 0; j < t.n; ++j)
+    for (Index i = 0; i < t.m; ++i) {
+      double s = 0;
+      for (Index p = 0; p < t.k; ++p) {
+        const double a = t.op_a == Op::kN ? o.a[i + p * t.lda] : o.a[p + i * t.lda];
+        const double b = t.op_b == Op::kN ? o.b[p + j * t.ldb] : o.b[j + p * t.ldb];
+        s += a * b;
+      }
+      const double c = t.beta == 0 ? 0.0 : double(t.beta) * o.c[i + j * t.ldc];
+      r[i + j * t.ldc] = float(double(t.alpha) * s + c);
+    }
+  return r;
+}
+
+void expect_matches(const Case& t, const std::vector<float>& got, const std::vector<float>& want) {
+  const double tol = 1e-5 * (1.0 + double(t.k));
+  for (std::size_t e = 0; e < got.size(); ++e) {
+    const Index i = Index(e) % t.ldc;
+    if (i >= t.m) {
+      ASSERT_EQ(got[e], want[e]) << "padding row " << i << " was written";
+    } else {
+      ASSERT_NEAR(got[e], want[e], tol) << "m=" << t.m << " n=" << t.n << " k=" << t.k
+                                        << " op_a=" << int(t.op_a) << " op_b=" << int(t.op_b)
+                                        << " at (" << i << ", " << Index(e) / t.ldc << ")";
+    }
+  }
+}
+
+Case random_case(std::mt19937& rng, Index max_m, Index max_n, Index max_k) {
+  Case t;
+  t.op_a = rng() % 2 ? Op::kN : Op::kT;
+  t.op_b = rng() % 2 ? Op::kN : Op::kT;
+  t.m = 1 + Index(rng() % max_m);
+  t.n = 1 + Index(rng() % max_n);
+  t.k = 1 + Index(rng() % max_k);
+  t.lda = (t.op_a == Op::kN ? t.m : t.k) + Index(rng() % 3);
+  t.ldb = (t.op_b == Op::kN ? t.k : t.n) + Index(rng() % 3);
+  t.ldc = t.m + Index(rng() % 3);
+  const float alphas[] = {1.0f, -1.0f, 0.37f};
+  const float betas[] = {0.0f, 1.0f, -0.5f};
+  t.alpha = alphas[rng() % 3];
+  t.beta = betas[rng() % 3];
+  return t;
+}
+
+void run(ThreadPool* pool, const Case& t, Operands& o) {
+  gemm(pool, t.op_a, t.op_b, t.m, t.n, t.k, t.alpha, o.a.data(), t.lda, o.b.data(), t.ldb, t.beta,
+       o.c.data(), t.ldc);
+}
+
+TEST(Gemm, MatchesADoubleLoopAroundTheMicroTile) {
+  std::mt19937 rng(7);
+  for (int trial = 0; trial < 300; ++trial) {
+    const Case t = random_case(rng, 80, 40, 60);
+    Operands o = random_operands(t, rng);
+    const auto want = reference(t, o);
+    run(nullptr, t, o);
+    expect_matches(t, o.c, want);
+  }
+}
+
+TEST(Gemm, MatchesADoubleLoopAcrossThePackedBlocks) {
+  // The blocks are 256 rows, depth 384 and 3072 columns; each shape crosses one or more.
+  const Index shapes[][3] = {{300, 40, 20}, {40, 30, 800}, {257, 13, 385}, {20, 3100, 9}, {33, 3085, 390}};
+  std::mt19937 rng(11);
+  for (const auto& s : shapes)
+    for (Op op_a : {Op::kN, Op::kT})
+      for (Op op_b : {Op::kN, Op::kT}) {
+        const Index m = s[0], n = s[1], k = s[2];
+        const Case t{op_a, op_b, m, n, k, (op_a == Op::kN ? m : k) + 1,
+                     (op_b == Op::kN ? k : n) + 2, m + 3, 0.37f, -0.5f};
+        Operands o = random_operands(t, rng);
+        const auto want = reference(t, o);
+        run(nullptr, t, o);
+        expect_matches(t, o.c, want);
+      }
+}
+
+TEST(Gemm, BetaZeroNeverReadsC) {
+  Case t{Op::kN, Op::kN, 45, 29, 17, 45, 17, 45, 1.0f, 0.0f};
+  std::mt19937 rng(1);
+  Operands o = random_operands(t, rng);
+  for (float& x : o.c) x = std::numeric_limits<float>::quiet_NaN();
+  run(nullptr, t, o);
+  for (float x : o.c) ASSERT_TRUE(std::isfinite(x));
+}
+
+TEST(Gemm, EmptyDepthScalesC) {
+  Case t{Op::kN, Op::kT, 5, 4, 0, 5, 4, 5, 1.0f, 0.5f};
+  std::mt19937 rng(2);
+  Operands o = random_operands(t, rng);
+  const auto before = o.c;
+  run(nullptr, t, o);
+  for (std::size_t e = 0; e < o.c.size(); ++e) ASSERT_FLOAT_EQ(o.c[e], 0.5f * before[e]);
+}
+
+TEST(Gemm, ThePoolChangesNoBit) {
+  ThreadPool pool(2);
+  std::mt19937 rng(3);
+  for (const Case& t : {Case{Op::kN, Op::kN, 128, 2000, 200, 128, 200, 128, 1.0f, 0.0f},
+                        Case{Op::kT, Op::kN, 1000, 130, 32, 32, 32, 1000, 1.0f, 1.0f},
+                        Case{Op::kN, Op::kT, 300, 700, 500, 300, 700, 300, -1.0f, 1.0f}}) {
+    Operands serial = random_operands(t, rng);
+    Operands pooled = serial;
+    run(nullptr, t, serial);
+    run(&pool, t, pooled);
+    ASSERT_EQ(serial.c, pooled.c);
+  }
+}
+
+TEST(Gemm, DoubleMatchesADoubleLoop) {
+  std::vector<double> a{1, 2, 3, 4, 5, 6}, b{1, 0, -1, 2, 1, 0}, c(4, 9.0);
+  // A 2×3 (column-major), B 3×2: C = A·B
+  gemm(nullptr, Op::kN, Op::kN, 2, 2, 3, 1.0, a.data(), 2, b.data(), 3, 0.0, c.data(), 2);
+  EXPECT_EQ(c, (std::vector<double>{1 - 5, 2 - 6, 2 + 3 * 1 + 0, 4 + 4}));
+}
+
+}  // namespace
+}  // namespace autorig::nn
