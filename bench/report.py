@@ -62,6 +62,12 @@ def main():
                    f"{', '.join(torch.get('blas_libs', [])) or '?'} (OpenBLAS core "
                    f"{torch.get('openblas_core')}); index ops: {torch.get('index_ops')}")
         out.append("- PyTorch env: " + " ".join(f"{k}={v}" for k, v in env.items() if v))
+    probe = next((r for r in rows if r.get("kind") == "torch_core_probe"), None)
+    if probe:
+        tried = ", ".join(f"{k} {v:.0f}" for k, v in probe.get("gflops_by_core", {}).items()
+                          if isinstance(v, (int, float)))
+        out.append(f"- PyTorch's OpenBLAS core, chosen by torch.mm 1024³ GFLOP/s: {tried} → "
+                   f"{probe.get('chosen') or '?'}")
     if args.seconds is not None:
         out.append(f"- Total run time: {args.seconds} s")
     out.append("")
@@ -74,7 +80,7 @@ def main():
         if not key.startswith("sgemm:"):
             continue
         shape, impl = key.split(":")[1], key.split(":")[2]
-        label = {"eigen": "Eigen `noalias() = a*b`", "engine": "ours nn::gemm (Eigen kernels, engine pool)",
+        label = {"eigen": "Eigen `noalias() = a*b`", "engine": f"ours nn::gemm ({ours.get('gemm', '?')})",
                  "torch": "torch.mm"}.get(impl, impl)
         if "median_ms" not in r:
             out.append(f"| {shape.replace(' ', '×')} | {label} | – | error | – | – |")

@@ -11,10 +11,11 @@
 # cores), INFER_SECONDS (8) / TRAIN_SECONDS (10): time budget per case — a case stops after
 # that many seconds once it has MIN_ITERS (3) timed iterations; MODELS (all five).
 #
-# PyTorch runs with the environment fixes of the issue (the allocator keeps freed memory,
-# the two thread pools sleep instead of spinning); OPENBLAS_CORETYPE is left as the
-# environment has it, and both sides report which OpenBLAS core they ran.  rig-bench runs
-# in the unmodified environment.
+# PyTorch runs at its best: with the environment fixes of the issue (the allocator keeps
+# freed memory, the two thread pools sleep instead of spinning) and with the OpenBLAS core
+# that gives its torch.mm the most GFLOP/s here (probed first among the environment's
+# OPENBLAS_CORETYPE, SkylakeX, Cooperlake and auto-detection; the machine's default,
+# Haswell, halves it).  rig-bench runs in the unmodified environment: its GEMM is its own.
 set -uo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -36,6 +37,22 @@ TORCH_ENV=(
   OMP_WAIT_POLICY=passive
   OPENBLAS_THREAD_TIMEOUT=4
 )
+
+# The OpenBLAS core for PyTorch: the fastest torch.mm at 1024³ (median of 2 s) wins.
+best_core="" best_gflops=0 core_probes=""
+for core in "${OPENBLAS_CORETYPE:-}" SkylakeX Cooperlake auto; do
+  [[ -z $core ]] && continue
+  if [[ $core == auto ]]; then core_env=(-u OPENBLAS_CORETYPE); else core_env=("OPENBLAS_CORETYPE=$core"); fi
+  gflops=$(env "${core_env[@]}" "${TORCH_ENV[@]}" "$PY" "$ROOT/bench/torch_bench.py" --sgemm 1024 1024 1024 \
+    --threads "$THREADS" --max-seconds 2 --json | "$PY" -c 'import json,sys; print(json.load(sys.stdin)["gflops_achieved"])')
+  echo "torch.mm 1024³ with OpenBLAS core $core: $gflops GFLOP/s" >&2
+  core_probes+="\"$core\": ${gflops:-null}, "
+  if "$PY" -c "import sys; sys.exit(0 if float('${gflops:-0}') > float('$best_gflops') else 1)"; then
+    best_core=$core best_gflops=$gflops
+  fi
+done
+if [[ $best_core == auto ]]; then TORCH_ENV=(-u OPENBLAS_CORETYPE "${TORCH_ENV[@]}");
+elif [[ -n $best_core ]]; then TORCH_ENV+=("OPENBLAS_CORETYPE=$best_core"); fi
 [[ -f $PRELOAD ]] && TORCH_ENV+=("LD_PRELOAD=$PRELOAD")
 
 if [[ ! -x $BIN ]]; then
@@ -88,6 +105,7 @@ record() {  # record CASE JSON-or-empty
 }
 
 meta >>"$RAW"
+echo "{\"kind\": \"torch_core_probe\", \"gflops_by_core\": {${core_probes%, }}, \"chosen\": \"$best_core\"}" >>"$RAW"
 
 # sgemm probes: the ceiling.  1024³, and conv_fuse's shape at batch 16
 # (pct-baseline: 1024 × 512 · 512 × 16384).

@@ -56,27 +56,23 @@ void knn(const Eigen::Ref<const Mat<T>>& xyz, const Eigen::Ref<const Mat<T>>& ce
   SearchScratch<T>& work = scratch ? *scratch : local;
   IndexVec& order = work.order;
   Vec<T>& d = work.dist;
-  Vec<T>& kth = work.kth;
-  order.resize(static_cast<std::size_t>(k));
   work.soa = xyz.transpose();
+  // k disjoint blocks of n / k points each hold a point no farther than their minimum, so
+  // at least k points lie within t = the largest block minimum: the k nearest are among
+  // the points with d ≤ t (ties at the k-th distance included), usually a few more than k.
+  order.reserve(static_cast<std::size_t>(n));
+  const Index block = n / k;
   const auto closer = [&d](Index a, Index b) { return d(a) < d(b) || (d(a) == d(b) && a < b); };
   for (Index c = 0; c < s; ++c) {
     const Eigen::Matrix<T, 3, 1> centre = centres.col(c);
     d = squared_distances(work.soa, centre.data());
-    // The k-th smallest distance t by selection on the values themselves (much cheaper
-    // than an indirect selection on indices), then every point closer than t and the
-    // lowest-indexed ones at exactly t: the same k points, in the same order, as sorting
-    // all N by (distance, index).
-    kth = d;
-    std::nth_element(kth.data(), kth.data() + (k - 1), kth.data() + n);
-    const T t = kth(k - 1);
-    Index below = 0;
-    for (Index i = 0; i < n; ++i) below += d(i) < t;
-    Index taken = 0, ties = k - below;
-    for (Index i = 0; i < n && taken < k; ++i)
-      if (d(i) < t || (d(i) == t && ties-- > 0)) order[static_cast<std::size_t>(taken++)] = i;
-    std::sort(order.begin(), order.end(), closer);
-    std::copy(order.begin(), order.end(), out.begin() + c * k);
+    const T t = d.head(block * k).reshaped(block, k).colwise().minCoeff().maxCoeff();
+    order.clear();
+    for (Index i = 0; i < n; ++i)
+      if (d(i) <= t) order.push_back(i);
+    // The same k points, in the same order, as sorting all N by (distance, index).
+    std::partial_sort(order.begin(), order.begin() + k, order.end(), closer);
+    std::copy(order.begin(), order.begin() + k, out.begin() + c * k);
   }
 }
 

@@ -14,8 +14,7 @@ class ThreadPool;
 template <class T>
 struct SearchScratch {
   Vec<T> dist;     // N
-  Vec<T> kth;      // N: a copy of dist for selecting the k-th smallest
-  IndexVec order;  // N
+  IndexVec order;  // ≤ N: knn's candidates
   Eigen::Matrix<T, Eigen::Dynamic, 3> soa;  // N × 3: the cloud by coordinate, for SIMD distances
   IndexVec picks;  // SampleAndGroup: one sample's FPS picks / neighbours
 };

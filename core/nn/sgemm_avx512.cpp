@@ -124,9 +124,10 @@ void pack_b(Op op, const float* b, Index ldb, Index kc, Index nc, float* dst) {
   }
 }
 
-// Where a micro-kernel reads its B strip: a packed strip (row p = 12 values) or, for
-// op(B) = B, the 12 columns of B in place (column j at b + j·ldb, contiguous in depth),
-// which saves a transposing copy of a B that is read once anyway.
+// Where a micro-kernel reads its B strip: a packed strip (row p = 12 values), or B in
+// place, which saves copying a B that is read once anyway: for op(B) = B its 12 columns
+// (column j at b + j·ldb, contiguous in depth), for op(B) = Bᵀ its rows (depth p at
+// b + p·ldb, 12 contiguous values).
 struct PackedB {
   const float* p;
   float at(Index j) const { return p[j]; }
@@ -147,6 +148,17 @@ struct ColumnsB {
   void prefetch_next_strip(Index p) const {
     const Index j = p & 15;
     if (j < kNr) _mm_prefetch(reinterpret_cast<const char*>(b0 + (kNr + j) * ld + 15 - j), _MM_HINT_T0);
+  }
+};
+
+struct RowsB {
+  const float* row;
+  Index ld;
+  float at(Index j) const { return row[j]; }
+  void next() { row += ld; }
+  void prefetch_next_strip(Index) const {
+    _mm_prefetch(reinterpret_cast<const char*>(row + 8 * ld), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(row + 8 * ld + kNr - 1), _MM_HINT_T0);
   }
 };
 
@@ -222,9 +234,9 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
   const auto b_at = [&](Index p, Index j) { return op_b == Op::kN ? b + p + j * ldb : b + j + p * ldb; };
   for (Index jc = 0; jc < n; jc += kNc) {
     const Index nc = std::min(kNc, n - jc);
-    // Full 12-column strips of an untransposed B are read in place when A is one block
-    // (so each strip is read once); the rest is packed.
-    const Index direct = op_b == Op::kN && m <= kMc ? nc - nc % kNr : 0;
+    // Full 12-column strips of B are read in place when A is one block (so each strip is
+    // read once); the rest is packed.
+    const Index direct = m <= kMc ? nc - nc % kNr : 0;
     for (Index pc = 0; pc < k; pc += kKc) {
       const Index kc = std::min(kKc, k - pc);
       const bool first = pc == 0;
@@ -240,10 +252,13 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
           for (Index ir = 0; ir < mc; ir += kMr) {
             const float* as = ap + (ir / kMr) * kc * kMr;
             const Index mr = std::min<Index>(kMr, mc - ir);
-            if (jr < direct) {
-              const float* b0 = b_at(pc, jc + jr);
+            const float* b0 = b_at(pc, jc + jr);
+            if (jr < direct && op_b == Op::kN) {
               micro_kernel(kc, as, ColumnsB{b0, b0 + 4 * ldb, b0 + 8 * ldb, ldb, 3 * ldb},
                            cs + ir, ldc, mr, nr, alpha, beta_eff, beta_zero);
+            } else if (jr < direct) {
+              micro_kernel(kc, as, RowsB{b0, ldb}, cs + ir, ldc, mr, nr, alpha, beta_eff,
+                           beta_zero);
             } else {
               micro_kernel(kc, as, PackedB{bp + ((jr - direct) / kNr) * kc * kNr}, cs + ir, ldc,
                            mr, nr, alpha, beta_eff, beta_zero);
