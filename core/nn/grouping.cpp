@@ -57,21 +57,29 @@ void knn(const Eigen::Ref<const Mat<T>>& xyz, const Eigen::Ref<const Mat<T>>& ce
   IndexVec& order = work.order;
   Vec<T>& d = work.dist;
   work.soa = xyz.transpose();
-  // k disjoint blocks of n / k points each hold a point no farther than their minimum, so
-  // at least k points lie within t = the largest block minimum: the k nearest are among
-  // the points with d ≤ t (ties at the k-th distance included), usually a few more than k.
-  order.reserve(static_cast<std::size_t>(n));
-  const Index block = n / k;
+  order.resize(static_cast<std::size_t>(n));
+  // k disjoint sets of n / k points each (point i in set i mod k) hold a point no farther
+  // than their minimum, so at least k points lie within t = the largest set minimum: the
+  // k nearest are among the points with d ≤ t (ties at the k-th distance included),
+  // usually a few more than k.
+  const Index per_set = n / k;
   const auto closer = [&d](Index a, Index b) { return d(a) < d(b) || (d(a) == d(b) && a < b); };
   for (Index c = 0; c < s; ++c) {
     const Eigen::Matrix<T, 3, 1> centre = centres.col(c);
     d = squared_distances(work.soa, centre.data());
-    const T t = d.head(block * k).reshaped(block, k).colwise().minCoeff().maxCoeff();
-    order.clear();
-    for (Index i = 0; i < n; ++i)
-      if (d(i) <= t) order.push_back(i);
+    const T t = d.head(per_set * k).reshaped(k, per_set).rowwise().minCoeff().maxCoeff();
+    Index* candidates = order.data();
+    Index found = 0;
+    for (Index i = 0; i < n; ++i) {  // branch-free: write always, advance on a hit
+      candidates[found] = i;
+      found += d(i) <= t;
+    }
+    if (found < k) {  // only with NaN distances: rank them all
+      std::iota(candidates, candidates + n, Index{0});
+      found = n;
+    }
     // The same k points, in the same order, as sorting all N by (distance, index).
-    std::partial_sort(order.begin(), order.begin() + k, order.end(), closer);
+    std::partial_sort(candidates, candidates + k, candidates + found, closer);
     std::copy(order.begin(), order.begin() + k, out.begin() + c * k);
   }
 }
