@@ -87,22 +87,27 @@ void pack_transposed16(const float* src, Index stride, Index rows, Index len, fl
 // A block: rows [0, mc) × depth [0, kc) of op(A), from `a` already offset to (ic, pc).
 // Layout: strips of kMr rows, each kc × kMr (row p = the strip's 32 values at depth p).
 void pack_a(Op op, const float* a, Index lda, Index mc, Index kc, float* dst) {
+  if (op == Op::kN) {  // column p of op(A) is contiguous: read it once, across the strips
+    for (Index p = 0; p < kc; ++p) {
+      const float* s = a + p * lda;
+      _mm_prefetch(reinterpret_cast<const char*>(s + 4 * lda), _MM_HINT_T0);
+      float* d = dst + p * kMr;
+      for (Index i0 = 0; i0 < mc; i0 += kMr, d += kc * kMr) {
+        const Index mr = std::min<Index>(kMr, mc - i0);
+        _mm512_store_ps(d, _mm512_maskz_loadu_ps(low_mask(mr), s + i0));
+        _mm512_store_ps(d + 16, _mm512_maskz_loadu_ps(low_mask(mr - 16), s + i0 + 16));
+      }
+    }
+    return;
+  }
+  // op(A)(i, p) = a[p + i·lda]: transpose 16 × 16 tiles
   for (Index i0 = 0; i0 < mc; i0 += kMr, dst += kc * kMr) {
     const Index mr = std::min<Index>(kMr, mc - i0);
-    if (op == Op::kN) {  // column p of the strip is contiguous in A
-      const __mmask16 m0 = low_mask(mr), m1 = low_mask(mr - 16);
-      for (Index p = 0; p < kc; ++p) {
-        const float* s = a + i0 + p * lda;
-        _mm512_store_ps(dst + p * kMr, _mm512_maskz_loadu_ps(m0, s));
-        _mm512_store_ps(dst + p * kMr + 16, _mm512_maskz_loadu_ps(m1, s + 16));
-      }
-    } else {  // op(A)(i, p) = a[p + i·lda]: transpose 16 × 16 tiles
-      for (Index p0 = 0; p0 < kc; p0 += 16) {
-        const Index len = std::min<Index>(16, kc - p0);
-        for (Index h = 0; h < kMr; h += 16)
-          pack_transposed16(a + (i0 + h) * lda + p0, lda, std::clamp<Index>(mr - h, 0, 16), len,
-                            dst + p0 * kMr + h, kMr, 0xFFFF);
-      }
+    for (Index p0 = 0; p0 < kc; p0 += 16) {
+      const Index len = std::min<Index>(16, kc - p0);
+      for (Index h = 0; h < kMr; h += 16)
+        pack_transposed16(a + (i0 + h) * lda + p0, lda, std::clamp<Index>(mr - h, 0, 16), len,
+                          dst + p0 * kMr + h, kMr, 0xFFFF);
     }
   }
 }
