@@ -58,6 +58,28 @@ void softmax_columns_accumulate(E&& e, Index c0, Index c1, S&& colsum) {
   }
 }
 
+// Softmax of each row of e (w queries × N keys, in place), with the sums of its columns
+// (over these queries) added to `colsum`.  e is column-major, so every pass runs down
+// whole columns: vectorized across the queries.  row_max, row_sum: w values of scratch.
+template <class T, class E, class S>
+void softmax_rows_accumulate(E&& e, S&& colsum, Vec<T>& row_max, Vec<T>& row_sum) {
+  const Index n = e.cols();
+  row_max = e.col(0);
+  for (Index j = 1; j < n; ++j) row_max = row_max.cwiseMax(e.col(j));
+  row_sum.setZero(e.rows());
+  for (Index j = 0; j < n; ++j) {
+    auto col = e.col(j);
+    col = (col - row_max).array().exp().matrix();
+    row_sum += col;
+  }
+  row_sum = row_sum.cwiseInverse();
+  for (Index j = 0; j < n; ++j) {
+    auto col = e.col(j);
+    col = col.cwiseProduct(row_sum);
+    colsum(j) += col.sum();
+  }
+}
+
 }  // namespace
 
 template <class T>
@@ -94,18 +116,20 @@ void OffsetAttention<T>::stream_sample(Index b) {
   lane_energy_.resize(static_cast<std::size_t>(lanes));
   lane_xr_.resize(static_cast<std::size_t>(lanes));
   partial_.resize(n_, lanes);
+  lane_stats_.resize(static_cast<std::size_t>(2 * lanes));
   for_lanes(pool, lanes, [&](int t) {
-    Mat<T>& e = lane_energy_[static_cast<std::size_t>(t)];  // N × block: keys × queries
+    Mat<T>& e = lane_energy_[static_cast<std::size_t>(t)];  // block × N: queries × keys
     Mat<T>& xr = lane_xr_[static_cast<std::size_t>(t)];     // C × N
-    e.resize(n_, kQueryBlock);
+    e.resize(kQueryBlock, n_);
     xr.setZero(v.rows(), n_);
     partial_.col(t).setZero();
     for (Index blk = blocks * t / lanes; blk < blocks * (t + 1) / lanes; ++blk) {
       const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
-      auto et = e.leftCols(w);
-      matmul(nullptr, Op::kT, k, Op::kN, q.middleCols(i0, w), et);  // energyᵀ of these queries
-      softmax_columns_accumulate<T>(et, 0, w, partial_.col(t));
-      matmul(nullptr, Op::kN, v.middleCols(i0, w), Op::kT, et, xr, T(1), T(1));  // += v_I · A_I
+      auto eq = e.topRows(w);
+      matmul(nullptr, Op::kT, q.middleCols(i0, w), Op::kN, k, eq);  // energy of these queries
+      softmax_rows_accumulate<T>(eq, partial_.col(t), lane_stats_[static_cast<std::size_t>(2 * t)],
+                                 lane_stats_[static_cast<std::size_t>(2 * t + 1)]);
+      matmul(nullptr, Op::kN, v.middleCols(i0, w), Op::kN, eq, xr, T(1), T(1));  // += v_I · A_I
     }
   });
   auto xr = xr_.middleCols(b * n_, n_);

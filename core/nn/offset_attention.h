@@ -12,7 +12,9 @@
 // sample (column by column, in cache, the column sums s accumulated on the way) instead of
 // three more passes over N² values; the sweeps are split over the pool by columns.
 // Inference keeps no map at all: blocks of kQueryBlock queries at a time, energy, softmax and
-// x_r += v_I · A_I while the block is in cache, split over the pool by blocks.
+// x_r += v_I · A_I while the block is in cache, split over the pool by blocks.  A block is
+// kept query-major (queries × keys), so the softmax over keys runs down columns, vectorized
+// across the queries, and v_I · A_I reads A_I in place.
 #pragma once
 
 #include "core/nn/batchnorm.h"
@@ -50,7 +52,8 @@ class OffsetAttention {
   Mat<T> colsum_;             // N × B: 1e-9 + Σᵢ A(i,j)
   bool maps_stored_ = false;  // attn_ / colsum_ belong to the last forward
   Mat<T> partial_;            // N × lanes: per-lane partial sums over columns
-  std::vector<Mat<T>> lane_energy_, lane_xr_;  // inference, per lane: N × kQueryBlock, C × N
+  std::vector<Mat<T>> lane_energy_, lane_xr_;  // inference, per lane: kQueryBlock × N, C × N
+  std::vector<Vec<T>> lane_stats_;             // inference, 2 per lane: row max, row 1/sum
   Mat<T> xr_, diff_, y_;      // C × (B·N)
   Mat<T> r_;                  // C × (B·N): ReLU(BN(trans_conv(h − x_r)))
   // backward scratch
