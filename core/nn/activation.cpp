@@ -11,7 +11,7 @@ template <class T>
 void gate_by_sign(const T* y, const T* dy, T* dx, Index n, T slope) {
   namespace ei = Eigen::internal;
   using P = typename ei::packet_traits<T>::type;
-  constexpr Index kWidth = ei::unpacket_traits<P>::size;
+  constexpr Index kWidth = ei::packet_traits<T>::size;
   const P zero = ei::pset1<P>(T(0)), k = ei::pset1<P>(slope);
   Index i = 0;
   for (; i + kWidth <= n; i += kWidth) {
@@ -58,22 +58,6 @@ void activation_backward(Activation act, const Mat<T>& y, const Mat<T>& dy, Mat<
 }
 
 template <class T>
-void shift_activation_inplace(Activation act, const Vec<T>& shift, Mat<T>& y) {
-  switch (act) {
-    case Activation::kNone:
-      y.colwise() += shift;
-      break;
-    case Activation::kReLU:
-      y = (y.colwise() + shift).cwiseMax(T(0));
-      break;
-    case Activation::kLeakyReLU:
-      y.colwise() += shift;
-      y = y.cwiseMax(T(kLeakySlope) * y);
-      break;
-  }
-}
-
-template <class T>
 const Mat<T>& Dropout<T>::forward(const Mat<T>& x, Mode mode) {
   active_ = mode == Mode::kTrain && p_ > 0;
   if (!active_) {
@@ -104,8 +88,6 @@ template void activation_backward<float>(Activation, const Mat<float>&, const Ma
                                          Mat<float>&);
 template void activation_backward<double>(Activation, const Mat<double>&, const Mat<double>&,
                                           Mat<double>&);
-template void shift_activation_inplace<float>(Activation, const Vec<float>&, Mat<float>&);
-template void shift_activation_inplace<double>(Activation, const Vec<double>&, Mat<double>&);
 template class Dropout<float>;
 template class Dropout<double>;
 

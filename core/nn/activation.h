@@ -17,10 +17,6 @@ void activation_forward(Activation act, const Mat<T>& x, Mat<T>& y);
 template <class T>
 void activation_backward(Activation act, const Mat<T>& y, const Mat<T>& dy, Mat<T>& dx);
 
-// y = act(y + shift), shift broadcast over columns, in one pass (folded inference).
-template <class T>
-void shift_activation_inplace(Activation act, const Vec<T>& shift, Mat<T>& y);
-
 // Inverted dropout with probability p; masks drawn from an injected generator so a run
 // is reproducible.  Identity in inference or when p == 0.
 template <class T>

@@ -20,8 +20,8 @@ const Mat<T>& ConvBnAct<T>::forward(const Mat<T>& x, Mode mode) {
     bn_->inference_affine(scale_, shift_);
     folded_w_ = scale_.asDiagonal() * conv_.weight();
     if (conv_.has_bias()) shift_ += scale_.cwiseProduct(conv_.bias().col(0));
-    matmul(conv_.pool(), Op::kN, folded_w_, Op::kN, x, folded_y_);
-    shift_activation_inplace<T>(act_, shift_, folded_y_);
+    matmul(conv_.pool(), Op::kN, folded_w_, Op::kN, x, folded_y_, T(1), T(0),
+           RowShiftAct<T>{shift_.data(), act_});
     y_ = &folded_y_;
     return folded_y_;
   }

@@ -19,8 +19,8 @@ Mat<T>& Dense<T>::forward(const Mat<T>& x) {
     throw std::invalid_argument("Dense: input has " + std::to_string(x.rows()) +
                                 " channels, expected " + std::to_string(in_));
   x_ = &x;
-  matmul(store_->pool(), Op::kN, store_->value(w_), Op::kN, x, y_);
-  if (has_bias_) y_.colwise() += store_->value(b_).col(0);
+  const T* bias = has_bias_ ? store_->value(b_).data() : nullptr;
+  matmul(store_->pool(), Op::kN, store_->value(w_), Op::kN, x, y_, T(1), T(0), RowShiftAct<T>{bias});
   return y_;
 }
 

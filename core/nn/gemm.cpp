@@ -55,14 +55,8 @@ void kernel(Index m, Index n, Index k, T alpha, const T* a, Index lda, const T* 
 }
 
 template <class T>
-void sequential(Op op_a, Op op_b, Index m, Index n, Index k, T alpha, const T* a, Index lda,
-                const T* b, Index ldb, T beta, T* c, Index ldc) {
-  if constexpr (std::is_same_v<T, float>) {
-    if (sgemm_avx512_available()) {
-      sgemm_avx512(op_a, op_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
-      return;
-    }
-  }
+void eigen_sequential(Op op_a, Op op_b, Index m, Index n, Index k, T alpha, const T* a, Index lda,
+                      const T* b, Index ldb, T beta, T* c, Index ldc) {
   // beta: Eigen's kernel accumulates, so scale (or clear) C first.
   if (beta != T(1)) {
     for (Index j = 0; j < n; ++j) {
@@ -79,18 +73,41 @@ void sequential(Op op_a, Op op_b, Index m, Index n, Index k, T alpha, const T* a
   else kernel<T, R, R>(m, n, k, alpha, a, lda, b, ldb, c, ldc);
 }
 
+// c = act(c + shift) on an m × n slab (the finish of the Eigen path).
+template <class T>
+void finish_slab(const RowShiftAct<T>& f, Index m, Index n, T* c, Index ldc) {
+  Eigen::Map<Mat<T>, 0, Eigen::OuterStride<>> y(c, m, n, Eigen::OuterStride<>(ldc));
+  if (f.shift != nullptr) y.colwise() += Eigen::Map<const Vec<T>>(f.shift, m);
+  if (f.act == Activation::kReLU) y = y.cwiseMax(T(0));
+  if (f.act == Activation::kLeakyReLU) y = y.cwiseMax(T(kLeakySlope) * y);
+}
+
+template <class T>
+void sequential(Op op_a, Op op_b, Index m, Index n, Index k, T alpha, const T* a, Index lda,
+                const T* b, Index ldb, T beta, T* c, Index ldc, const RowShiftAct<T>& finish) {
+  if constexpr (std::is_same_v<T, float>) {
+    if (sgemm_avx512_available()) {
+      sgemm_avx512(op_a, op_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc, finish);
+      return;
+    }
+  }
+  eigen_sequential(op_a, op_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
+  if (finish.active()) finish_slab(finish, m, n, c, ldc);
+}
+
 // Below this much work a second thread costs more than it saves.
 constexpr double kParallelFlops = 2e6;
 
 template <class T>
 void gemm_impl(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, T alpha, const T* a,
-               Index lda, const T* b, Index ldb, T beta, T* c, Index ldc) {
+               Index lda, const T* b, Index ldb, T beta, T* c, Index ldc,
+               const RowShiftAct<T>& finish) {
   if (m < 0 || n < 0 || k < 0) throw std::invalid_argument("gemm: negative dimension");
   if (m == 0 || n == 0) return;
   const int threads = pool ? pool->threads() : 1;
   if (threads == 1 || 2.0 * double(m) * double(n) * double(k) < kParallelFlops ||
       ThreadPool::inside_task()) {
-    sequential(op_a, op_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
+    sequential(op_a, op_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc, finish);
     return;
   }
   // Split C into column slabs (or row slabs when C is tall and narrow); each thread runs
@@ -103,10 +120,12 @@ void gemm_impl(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, T 
     if (lo >= hi) return;
     if (by_columns) {
       const T* bs = op_b == Op::kN ? b + lo * ldb : b + lo;
-      sequential(op_a, op_b, m, hi - lo, k, alpha, a, lda, bs, ldb, beta, c + lo * ldc, ldc);
+      sequential(op_a, op_b, m, hi - lo, k, alpha, a, lda, bs, ldb, beta, c + lo * ldc, ldc, finish);
     } else {
       const T* as = op_a == Op::kN ? a + lo : a + lo * lda;
-      sequential(op_a, op_b, hi - lo, n, k, alpha, as, lda, b, ldb, beta, c + lo, ldc);
+      RowShiftAct<T> rows = finish;
+      if (rows.shift != nullptr) rows.shift += lo;
+      sequential(op_a, op_b, hi - lo, n, k, alpha, as, lda, b, ldb, beta, c + lo, ldc, rows);
     }
   });
 }
@@ -118,14 +137,15 @@ const char* float_gemm_kernel() {
 }
 
 void gemm(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, float alpha,
-          const float* a, Index lda, const float* b, Index ldb, float beta, float* c, Index ldc) {
-  gemm_impl<float>(pool, op_a, op_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
+          const float* a, Index lda, const float* b, Index ldb, float beta, float* c, Index ldc,
+          const RowShiftAct<float>& finish) {
+  gemm_impl<float>(pool, op_a, op_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc, finish);
 }
 
 void gemm(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, double alpha,
           const double* a, Index lda, const double* b, Index ldb, double beta, double* c,
-          Index ldc) {
-  gemm_impl<double>(pool, op_a, op_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
+          Index ldc, const RowShiftAct<double>& finish) {
+  gemm_impl<double>(pool, op_a, op_b, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc, finish);
 }
 
 }  // namespace autorig::nn

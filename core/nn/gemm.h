@@ -7,6 +7,7 @@
 // A, B, C are column-major Eigen matrices or blocks of them (outer stride = leading dim).
 #pragma once
 
+#include "core/nn/activation.h"
 #include "core/nn/tensor.h"
 
 namespace autorig::nn {
@@ -17,24 +18,37 @@ enum class Op { kN, kT };
 // What runs a float slab: "avx512-packed-32x12" or "eigen-sequential" (for reports).
 const char* float_gemm_kernel();
 
+// A finish applied to every element of C after the product, by row i:
+//   c = act(c + shift[i])
+// done by the thread that computed the slab, while it is in cache (a bias, or a folded
+// BatchNorm's shift, and the activation that follows it).
+template <class T>
+struct RowShiftAct {
+  const T* shift = nullptr;  // m values; nullptr: no shift
+  Activation act = Activation::kNone;
+  bool active() const { return shift != nullptr || act != Activation::kNone; }
+};
+
 // pool == nullptr runs on the calling thread.
 void gemm(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, float alpha,
-          const float* a, Index lda, const float* b, Index ldb, float beta, float* c, Index ldc);
+          const float* a, Index lda, const float* b, Index ldb, float beta, float* c, Index ldc,
+          const RowShiftAct<float>& finish = {});
 void gemm(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, double alpha,
           const double* a, Index lda, const double* b, Index ldb, double beta, double* c,
-          Index ldc);
+          Index ldc, const RowShiftAct<double>& finish = {});
 
 // c = alpha · op(a) · op(b) + beta · c  on Eigen operands.  c must already have its shape
 // when beta != 0; otherwise it is resized (a no-op when the shape is unchanged).
 template <class A, class B, class C>
 void matmul(ThreadPool* pool, Op op_a, const A& a, Op op_b, const B& b, C& c,
-            typename C::Scalar alpha = 1, typename C::Scalar beta = 0) {
+            typename C::Scalar alpha = 1, typename C::Scalar beta = 0,
+            const RowShiftAct<typename C::Scalar>& finish = {}) {
   const Index m = op_a == Op::kN ? a.rows() : a.cols();
   const Index k = op_a == Op::kN ? a.cols() : a.rows();
   const Index n = op_b == Op::kN ? b.cols() : b.rows();
   if (beta == 0) c.resize(m, n);
   gemm(pool, op_a, op_b, m, n, k, alpha, a.data(), a.outerStride(), b.data(), b.outerStride(),
-       beta, c.data(), c.outerStride());
+       beta, c.data(), c.outerStride(), finish);
 }
 
 }  // namespace autorig::nn

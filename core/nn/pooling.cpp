@@ -28,7 +28,7 @@ template <class T>
 void MaxPoolGroups<T>::track_argmax(const Mat<T>& x) {
   namespace ei = Eigen::internal;
   using P = typename ei::packet_traits<T>::type;
-  constexpr Index kWidth = ei::unpacket_traits<P>::size;
+  constexpr Index kWidth = ei::packet_traits<T>::size;
   const Index c = x.rows(), g = x.cols() / n_;
   y_.resize(c, g);
   argmax_.resize(c, g);

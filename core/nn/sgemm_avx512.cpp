@@ -167,11 +167,28 @@ struct RowsB {
   }
 };
 
-// C tile (mr ≤ 32 rows × nr ≤ 12 columns at c) = alpha·Ã·B̃ + beta·C, where Ã is a packed
-// A strip and B̃ a B strip of depth kc.  beta_zero: C is written, never read.
+// How a tile is stored: C = alpha·Ã·B̃ + beta·C, then, on the last depth block, `finish`
+// with its shift already offset to the tile's first row.
+struct TileStore {
+  float alpha, beta;
+  bool beta_zero;  // C is written, never read
+  RowShiftAct<float> finish;
+};
+
+// r = act(r + shift) for one zmm of a tile column (shift: that zmm's 16 rows, masked).
+inline __m512 finish_vector(__m512 r, __m512 shift, Activation act) {
+  r = _mm512_add_ps(r, shift);
+  if (act == Activation::kReLU) return _mm512_max_ps(r, _mm512_setzero_ps());
+  if (act == Activation::kLeakyReLU)
+    return _mm512_max_ps(r, _mm512_mul_ps(_mm512_set1_ps(float(kLeakySlope)), r));
+  return r;
+}
+
+// C tile (mr ≤ 32 rows × nr ≤ 12 columns at c) stored as `st` says, from a packed A strip
+// Ã and a B strip B̃ of depth kc.
 template <class BStrip>
 void micro_kernel(Index kc, const float* __restrict ap, BStrip bs, float* c, Index ldc, Index mr,
-                  Index nr, float alpha, float beta, bool beta_zero) {
+                  Index nr, const TileStore& st) {
   __m512 lo[kNr], hi[kNr];
 #pragma GCC unroll 12
   for (int j = 0; j < kNr; ++j) {
@@ -196,15 +213,25 @@ void micro_kernel(Index kc, const float* __restrict ap, BStrip bs, float* c, Ind
     bs.next();
   }
   const __mmask16 m0 = low_mask(mr), m1 = low_mask(mr - 16);
-  const __m512 va = _mm512_set1_ps(alpha), vb = _mm512_set1_ps(beta);
+  const __m512 va = _mm512_set1_ps(st.alpha), vb = _mm512_set1_ps(st.beta);
+  const bool finish = st.finish.active();
+  __m512 s0 = _mm512_setzero_ps(), s1 = _mm512_setzero_ps();
+  if (st.finish.shift != nullptr) {
+    s0 = _mm512_maskz_loadu_ps(m0, st.finish.shift);
+    s1 = _mm512_maskz_loadu_ps(m1, st.finish.shift + 16);
+  }
 #pragma GCC unroll 12
   for (int j = 0; j < kNr; ++j) {
     if (j >= nr) break;
     float* cj = c + j * ldc;
     __m512 r0 = _mm512_mul_ps(va, lo[j]), r1 = _mm512_mul_ps(va, hi[j]);
-    if (!beta_zero) {
+    if (!st.beta_zero) {
       r0 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m0, cj), r0);
       r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cj + 16), r1);
+    }
+    if (finish) {
+      r0 = finish_vector(r0, s0, st.finish.act);
+      r1 = finish_vector(r1, s1, st.finish.act);
     }
     _mm512_mask_storeu_ps(cj, m0, r0);
     _mm512_mask_storeu_ps(cj + 16, m1, r1);
@@ -219,15 +246,28 @@ void scale_c(Index m, Index n, float beta, float* c, Index ldc) {
   }
 }
 
+// The finish alone, for a product with nothing to add (k == 0 or alpha == 0).
+void finish_c(Index m, Index n, const RowShiftAct<float>& f, float* c, Index ldc) {
+  for (Index j = 0; j < n; ++j)
+    for (Index i = 0; i < m; ++i) {
+      float& x = c[i + j * ldc];
+      if (f.shift != nullptr) x += f.shift[i];
+      if (f.act == Activation::kReLU) x = std::max(x, 0.0f);
+      if (f.act == Activation::kLeakyReLU) x = std::max(x, float(kLeakySlope) * x);
+    }
+}
+
 }  // namespace
 
 bool sgemm_avx512_available() { return true; }
 
 void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, const float* a,
-                  Index lda, const float* b, Index ldb, float beta, float* c, Index ldc) {
+                  Index lda, const float* b, Index ldb, float beta, float* c, Index ldc,
+                  const RowShiftAct<float>& finish) {
   if (m == 0 || n == 0) return;
   if (k == 0 || alpha == 0.0f) {
     if (beta != 1.0f) scale_c(m, n, beta, c, ldc);
+    if (finish.active()) finish_c(m, n, finish, c, ldc);
     return;
   }
   thread_local PackBuffer a_buf, b_buf;
@@ -244,9 +284,7 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
     const Index direct = m <= kMc ? nc - nc % kNr : 0;
     for (Index pc = 0; pc < k; pc += kKc) {
       const Index kc = std::min(kKc, k - pc);
-      const bool first = pc == 0;
-      const float beta_eff = first ? beta : 1.0f;
-      const bool beta_zero = first && beta == 0.0f;
+      const bool first = pc == 0, last = pc + kc == k;
       if (direct < nc) pack_b(op_b, b_at(pc, jc + direct), ldb, kc, nc - direct, bp);
       for (Index ic = 0; ic < m; ic += kMc) {
         const Index mc = std::min(kMc, m - ic);
@@ -258,15 +296,19 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
             const float* as = ap + (ir / kMr) * kc * kMr;
             const Index mr = std::min<Index>(kMr, mc - ir);
             const float* b0 = b_at(pc, jc + jr);
+            TileStore st{alpha, first ? beta : 1.0f, first && beta == 0.0f, {}};
+            if (last) {
+              st.finish = finish;
+              if (finish.shift != nullptr) st.finish.shift += ic + ir;
+            }
             if (jr < direct && op_b == Op::kN) {
               micro_kernel(kc, as, ColumnsB{b0, b0 + 4 * ldb, b0 + 8 * ldb, ldb, 3 * ldb},
-                           cs + ir, ldc, mr, nr, alpha, beta_eff, beta_zero);
+                           cs + ir, ldc, mr, nr, st);
             } else if (jr < direct) {
-              micro_kernel(kc, as, RowsB{b0, ldb}, cs + ir, ldc, mr, nr, alpha, beta_eff,
-                           beta_zero);
+              micro_kernel(kc, as, RowsB{b0, ldb}, cs + ir, ldc, mr, nr, st);
             } else {
               micro_kernel(kc, as, PackedB{bp + ((jr - direct) / kNr) * kc * kNr}, cs + ir, ldc,
-                           mr, nr, alpha, beta_eff, beta_zero);
+                           mr, nr, st);
             }
           }
         }
@@ -280,7 +322,7 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
 bool sgemm_avx512_available() { return false; }
 
 void sgemm_avx512(Op, Op, Index, Index, Index, float, const float*, Index, const float*, Index,
-                  float, float*, Index) {
+                  float, float*, Index, const RowShiftAct<float>&) {
   std::abort();
 }
 

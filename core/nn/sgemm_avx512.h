@@ -17,7 +17,9 @@ namespace autorig::nn {
 // True when this build carries the kernel (compiled with AVX-512F).
 bool sgemm_avx512_available();
 
+// `finish` (gemm.h) is applied to each tile as it is stored for the last time.
 void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, const float* a,
-                  Index lda, const float* b, Index ldb, float beta, float* c, Index ldc);
+                  Index lda, const float* b, Index ldb, float beta, float* c, Index ldc,
+                  const RowShiftAct<float>& finish = {});
 
 }  // namespace autorig::nn

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -146,6 +147,33 @@ TEST(Gemm, ThePoolChangesNoBit) {
     run(&pool, t, pooled);
     ASSERT_EQ(serial.c, pooled.c);
   }
+}
+
+TEST(Gemm, FinishAddsTheRowShiftThenTheActivationOnce) {
+  ThreadPool pool(2);
+  std::mt19937 rng(5);
+  // k = 800 spans three depth blocks (the finish must come once, at the end); n = 20 < m
+  // makes the pool split by rows (the shift must follow the slab).
+  for (const Case& base : {Case{Op::kN, Op::kN, 70, 33, 800, 70, 800, 71, 1.0f, 0.0f},
+                           Case{Op::kT, Op::kN, 700, 20, 50, 50, 50, 700, 1.0f, 1.0f},
+                           Case{Op::kN, Op::kT, 45, 13, 0, 45, 13, 45, 1.0f, 0.5f}})
+    for (Activation act : {Activation::kNone, Activation::kReLU, Activation::kLeakyReLU})
+      for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
+        Operands o = random_operands(base, rng);
+        std::vector<float> shift(static_cast<std::size_t>(base.m));
+        for (float& x : shift) x = float(rng() % 200) / 100.0f - 1.0f;
+        std::vector<float> want = reference(base, o);
+        for (Index j = 0; j < base.n; ++j)
+          for (Index i = 0; i < base.m; ++i) {
+            float& x = want[static_cast<std::size_t>(i + j * base.ldc)];
+            x += shift[static_cast<std::size_t>(i)];
+            if (act == Activation::kReLU) x = std::max(x, 0.0f);
+            if (act == Activation::kLeakyReLU) x = std::max(x, 0.2f * x);
+          }
+        gemm(p, base.op_a, base.op_b, base.m, base.n, base.k, base.alpha, o.a.data(), base.lda,
+             o.b.data(), base.ldb, base.beta, o.c.data(), base.ldc, {shift.data(), act});
+        expect_matches(base, o.c, want);
+      }
 }
 
 TEST(Gemm, DoubleMatchesADoubleLoop) {
