@@ -17,8 +17,8 @@ OffsetAttention<T>::OffsetAttention(ParamStore<T>& store, const std::string& nam
       q_conv_(store, name + ".q_conv", channels, channels / 4, false),
       k_conv_(store, name + ".k_conv", channels, channels / 4, false),
       v_conv_(store, name + ".v_conv", channels, channels, true),
-      trans_conv_(store, name + ".trans_conv", channels, channels, true),
-      after_norm_(store, name + ".after_norm", channels) {
+      trans_(store, name + ".trans_conv", name + ".after_norm", channels, channels, true,
+             Activation::kReLU) {
   if (channels < 4 || channels % 4 != 0)
     throw std::invalid_argument("SA_Layer: channels must be a positive multiple of 4");
 }
@@ -121,23 +121,32 @@ void OffsetAttention<T>::stream_sample(Index b) {
     Mat<T>& e = lane_energy_[static_cast<std::size_t>(t)];  // block × N: queries × keys
     Mat<T>& xr = lane_xr_[static_cast<std::size_t>(t)];     // C × N
     e.resize(kQueryBlock, n_);
-    xr.setZero(v.rows(), n_);
+    xr.resize(v.rows(), n_);
     partial_.col(t).setZero();
-    for (Index blk = blocks * t / lanes; blk < blocks * (t + 1) / lanes; ++blk) {
+    const Index first_block = blocks * t / lanes;
+    for (Index blk = first_block; blk < blocks * (t + 1) / lanes; ++blk) {
       const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
       auto eq = e.topRows(w);
       matmul(nullptr, Op::kT, q.middleCols(i0, w), Op::kN, k, eq);  // energy of these queries
       softmax_rows_accumulate<T>(eq, partial_.col(t), lane_stats_[static_cast<std::size_t>(2 * t)],
                                  lane_stats_[static_cast<std::size_t>(2 * t + 1)]);
-      matmul(nullptr, Op::kN, v.middleCols(i0, w), Op::kN, eq, xr, T(1), T(1));  // += v_I · A_I
+      const T beta = blk == first_block ? T(0) : T(1);
+      matmul(nullptr, Op::kN, v.middleCols(i0, w), Op::kN, eq, xr, T(1), beta);  // += v_I · A_I
     }
   });
-  auto xr = xr_.middleCols(b * n_, n_);
-  xr = lane_xr_[0];
-  for (int t = 1; t < lanes; ++t) xr += lane_xr_[static_cast<std::size_t>(t)];
   auto s = colsum_.col(b);
   s = partial_.rowwise().sum().array() + T(kColumnEps);
-  xr.array().rowwise() /= s.transpose().array();  // · diag(1/s) = v · Â
+  // x_r = (Σ lanes) · diag(1/s), and h − x_r, by column ranges (each column the same
+  // sums in the same order on any pool).
+  const int out_lanes = column_lanes(n_);
+  for_lanes(pool, out_lanes, [&](int t) {
+    const auto [c0, c1] = lane_columns(t, out_lanes, n_);
+    auto xr = xr_.middleCols(b * n_ + c0, c1 - c0);
+    xr = lane_xr_[0].middleCols(c0, c1 - c0);
+    for (int l = 1; l < lanes; ++l) xr += lane_xr_[static_cast<std::size_t>(l)].middleCols(c0, c1 - c0);
+    xr.array().rowwise() /= s.segment(c0, c1 - c0).transpose().array();  // · diag(1/s) = v · Â
+    diff_.middleCols(b * n_ + c0, c1 - c0) = h_.middleCols(b * n_ + c0, c1 - c0) - xr;
+  });
 }
 
 template <class T>
@@ -153,6 +162,7 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
   const Mat<T>& v = v_conv_.forward(h_);
   colsum_.resize(n_, batch);
   xr_.resize(h_.rows(), h_.cols());
+  diff_.resize(h_.rows(), h_.cols());
   if (mode == Mode::kInfer) {
     // No N × N map is kept: a backward after this (frozen-BN training, tests) rebuilds them.
     maps_stored_ = false;
@@ -165,17 +175,15 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
       xr.array().rowwise() /= colsum_.col(b).transpose().array();  // · diag(1/s) = v · Â
     }
   }
-  diff_ = h_ - xr_;
-  activation_forward<T>(Activation::kReLU, after_norm_.forward(trans_conv_.forward(diff_), mode), r_);
-  y_ = h_ + r_;
+  if (mode != Mode::kInfer) diff_ = h_ - xr_;  // inference: written by stream_sample
+  y_ = h_ + trans_.forward(diff_, mode);
   return y_;
 }
 
 template <class T>
 const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
   if (!maps_stored_) store_maps();
-  activation_backward<T>(Activation::kReLU, r_, dy, dr_);
-  const Mat<T>& dd = trans_conv_.backward(after_norm_.backward(dr_));  // d(h − x_r)
+  const Mat<T>& dd = trans_.backward(dy);  // d(h − x_r)
   dh_ = dy + dd;
   const Mat<T>& q = q_conv_.output();
   const Mat<T>& k = k_conv_.output();

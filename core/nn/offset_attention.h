@@ -17,7 +17,7 @@
 // across the queries, and v_I · A_I reads A_I in place.
 #pragma once
 
-#include "core/nn/batchnorm.h"
+#include "core/nn/conv_bn_act.h"
 #include "core/nn/dense.h"
 
 #include <string>
@@ -44,8 +44,8 @@ class OffsetAttention {
   void stream_sample(Index b);  // inference: xr_ of sample b without a map
 
   ParamStore<T>* store_;
-  Dense<T> xyz_proj_, q_conv_, k_conv_, v_conv_, trans_conv_;
-  BatchNorm<T> after_norm_;
+  Dense<T> xyz_proj_, q_conv_, k_conv_, v_conv_;
+  ConvBnAct<T> trans_;  // ReLU(BN(trans_conv(·))): "trans_conv" and "after_norm"
   Index batch_ = 0, n_ = 0;
   Mat<T> h_;                  // C × (B·N)
   std::vector<Mat<T>> attn_;  // B of N × N: Aᵀ (row: key j, column: query i), before the renormalization
@@ -55,9 +55,8 @@ class OffsetAttention {
   std::vector<Mat<T>> lane_energy_, lane_xr_;  // inference, per lane: kQueryBlock × N, C × N
   std::vector<Vec<T>> lane_stats_;             // inference, 2 per lane: row max, row 1/sum
   Mat<T> xr_, diff_, y_;      // C × (B·N)
-  Mat<T> r_;                  // C × (B·N): ReLU(BN(trans_conv(h − x_r)))
   // backward scratch
-  Mat<T> dh_, dr_, dq_, dk_, dv_;
+  Mat<T> dh_, dq_, dk_, dv_;
   Mat<T> d_attn_;             // N × N
   Mat<T> scaled_;             // C × N: a gradient with column j divided by s_j
   Vec<T> dot_;                // N
