@@ -167,12 +167,13 @@ struct RowsB {
   }
 };
 
-// How a tile is stored: C = alpha·Ã·B̃ + beta·C, then, on the last depth block, `finish`
-// with its shift already offset to the tile's first row.
+// How the tiles of a depth block are stored: C = alpha·Ã·B̃ + beta·C, then (last block
+// only) act(C + shift), the shift given per tile.  One per block, passed by reference.
 struct TileStore {
   float alpha, beta;
   bool beta_zero;  // C is written, never read
-  RowShiftAct<float> finish;
+  bool finish;
+  Activation act;
 };
 
 // r = act(r + shift) for one zmm of a tile column (shift: that zmm's 16 rows, masked).
@@ -186,9 +187,12 @@ inline __m512 finish_vector(__m512 r, __m512 shift, Activation act) {
 
 // C tile (mr ≤ 32 rows × nr ≤ 12 columns at c) stored as `st` says, from a packed A strip
 // Ã and a B strip B̃ of depth kc.
+// (The strip comes by reference and is copied field by field: passed by value, GCC moves it
+// through a wide register, a store-to-load forwarding stall on every call.)
 template <class BStrip>
-void micro_kernel(Index kc, const float* __restrict ap, BStrip bs, float* c, Index ldc, Index mr,
-                  Index nr, const TileStore& st) {
+void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, float* c, Index ldc,
+                  Index mr, Index nr, const TileStore& st, const float* shift) {
+  BStrip bs = strip;
   __m512 lo[kNr], hi[kNr];
 #pragma GCC unroll 12
   for (int j = 0; j < kNr; ++j) {
@@ -214,11 +218,11 @@ void micro_kernel(Index kc, const float* __restrict ap, BStrip bs, float* c, Ind
   }
   const __mmask16 m0 = low_mask(mr), m1 = low_mask(mr - 16);
   const __m512 va = _mm512_set1_ps(st.alpha), vb = _mm512_set1_ps(st.beta);
-  const bool finish = st.finish.active();
+  const bool finish = st.finish;
   __m512 s0 = _mm512_setzero_ps(), s1 = _mm512_setzero_ps();
-  if (st.finish.shift != nullptr) {
-    s0 = _mm512_maskz_loadu_ps(m0, st.finish.shift);
-    s1 = _mm512_maskz_loadu_ps(m1, st.finish.shift + 16);
+  if (finish && shift != nullptr) {
+    s0 = _mm512_maskz_loadu_ps(m0, shift);
+    s1 = _mm512_maskz_loadu_ps(m1, shift + 16);
   }
 #pragma GCC unroll 12
   for (int j = 0; j < kNr; ++j) {
@@ -230,8 +234,8 @@ void micro_kernel(Index kc, const float* __restrict ap, BStrip bs, float* c, Ind
       r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cj + 16), r1);
     }
     if (finish) {
-      r0 = finish_vector(r0, s0, st.finish.act);
-      r1 = finish_vector(r1, s1, st.finish.act);
+      r0 = finish_vector(r0, s0, st.act);
+      r1 = finish_vector(r1, s1, st.act);
     }
     _mm512_mask_storeu_ps(cj, m0, r0);
     _mm512_mask_storeu_ps(cj + 16, m1, r1);
@@ -285,6 +289,8 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
     for (Index pc = 0; pc < k; pc += kKc) {
       const Index kc = std::min(kKc, k - pc);
       const bool first = pc == 0, last = pc + kc == k;
+      const TileStore st{alpha, first ? beta : 1.0f, first && beta == 0.0f,
+                         last && finish.active(), finish.act};
       if (direct < nc) pack_b(op_b, b_at(pc, jc + direct), ldb, kc, nc - direct, bp);
       for (Index ic = 0; ic < m; ic += kMc) {
         const Index mc = std::min(kMc, m - ic);
@@ -296,19 +302,16 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
             const float* as = ap + (ir / kMr) * kc * kMr;
             const Index mr = std::min<Index>(kMr, mc - ir);
             const float* b0 = b_at(pc, jc + jr);
-            TileStore st{alpha, first ? beta : 1.0f, first && beta == 0.0f, {}};
-            if (last) {
-              st.finish = finish;
-              if (finish.shift != nullptr) st.finish.shift += ic + ir;
-            }
+            const float* shift = finish.shift != nullptr ? finish.shift + ic + ir : nullptr;
             if (jr < direct && op_b == Op::kN) {
-              micro_kernel(kc, as, ColumnsB{b0, b0 + 4 * ldb, b0 + 8 * ldb, ldb, 3 * ldb},
-                           cs + ir, ldc, mr, nr, st);
+              const ColumnsB strip{b0, b0 + 4 * ldb, b0 + 8 * ldb, ldb, 3 * ldb};
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift);
             } else if (jr < direct) {
-              micro_kernel(kc, as, RowsB{b0, ldb}, cs + ir, ldc, mr, nr, st);
+              const RowsB strip{b0, ldb};
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift);
             } else {
-              micro_kernel(kc, as, PackedB{bp + ((jr - direct) / kNr) * kc * kNr}, cs + ir, ldc,
-                           mr, nr, st);
+              const PackedB strip{bp + ((jr - direct) / kNr) * kc * kNr};
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift);
             }
           }
         }
