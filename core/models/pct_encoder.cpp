@@ -9,7 +9,8 @@ using nn::Activation;
 template <class T>
 PctEncoder<T>::PctEncoder(nn::ParamStore<T>& store, const std::string& prefix,
                           const ModelConfig& c, nn::Rng* rng)
-    : embed_(c.embed),
+    : store_(&store),
+      embed_(c.embed),
       conv1_(store, prefix + ".conv1", prefix + ".bn1", 3, c.embed, false, Activation::kReLU),
       conv2_(store, prefix + ".conv2", prefix + ".bn2", c.embed, c.embed, false, Activation::kReLU),
       conv_fuse_(store, prefix + ".conv_fuse.0", prefix + ".conv_fuse.1", 4 * c.embed, c.fuse, false,
@@ -29,7 +30,8 @@ const Mat<T>& PctEncoder<T>::forward(const Mat<T>& points, Index batch, Mode mod
   const Mat<T>& x3 = sa_[2]->forward(x2, points, batch, mode);
   const Mat<T>& x4 = sa_[3]->forward(x3, points, batch, mode);
   nn::concat_rows<T>({&x1, &x2, &x3, &x4}, cat_);
-  const Mat<T>& pooled = pool_.forward(conv_fuse_.forward(cat_, mode), n_, mode);  // fuse × B
+  const Mat<T>& pooled =
+      pool_.forward(conv_fuse_.forward(cat_, mode), n_, mode, store_->pool());  // fuse × B
   return head_.forward(pooled, mode);
 }
 

@@ -21,6 +21,7 @@ class PctEncoder {
   void backward(const Mat<T>& dfeat);                                    // points are data
 
  private:
+  nn::ParamStore<T>* store_;  // for its compute pool, set after construction
   Index embed_;
   nn::ConvBnAct<T> conv1_, conv2_;
   std::array<std::unique_ptr<nn::OffsetAttention<T>>, 4> sa_;

@@ -53,7 +53,8 @@ PtcnnNoAttnSkeleton<T>::PtcnnNoAttnSkeleton(const ModelConfig& c)
 template <class T>
 const Mat<T>& PtcnnNoAttnSkeleton<T>::forward(const Mat<T>& points, Index batch, Mode mode) {
   const Mat<T>& fused = backbone_.forward(points, batch, mode);
-  const Mat<T>& pooled = pool_.forward(fused, backbone_.sampled_points(), mode);
+  const Mat<T>& pooled =
+      pool_.forward(fused, backbone_.sampled_points(), mode, this->params_.pool());
   return head_.forward(global_.forward(pooled, mode), mode);
 }
 
@@ -108,7 +109,7 @@ const Mat<T>& PtcnnSkin<T>::forward(const Mat<T>& points, const Mat<T>& joints, 
   const Mat<T>& fused = backbone_.forward(points, batch, mode);  // fuse × (B·S)
   interpolate(points, fused, batch);
   nn::concat_rows<T>({&points, &backbone_.early_features(), &interp_}, vertex_in_);
-  concat_broadcast<T>(joints, pool_.forward(fused, s_, mode), j_, joint_in_);
+  concat_broadcast<T>(joints, pool_.forward(fused, s_, mode, this->params_.pool()), j_, joint_in_);
   const Mat<T>& v = vertex_mlp_.forward(vertex_in_, mode);
   const Mat<T>& jf = joint_mlp_.forward(joint_in_, mode);
   return similarity_.forward(v, jf, batch, this->params_.pool());

@@ -37,7 +37,7 @@ const Mat<T>& FusedLocalOp<T>::forward(const Mat<T>& feats, const SampleAndGroup
     y1_ = &bn1_.forward(z_, mode);
     activation_forward<T>(Activation::kReLU, *y1_, *y1_);
   }
-  return pool_.forward(conv2_.forward(*y1_, mode), k, mode);
+  return pool_.forward(conv2_.forward(*y1_, mode), k, mode, store_->pool());
 }
 
 // out(:, g·K + j) = [max(·, 0) of] p(:, nbr(g·K + j)) + q(:, g)

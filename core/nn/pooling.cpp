@@ -1,11 +1,37 @@
 #include "core/nn/pooling.h"
 
+#include "core/nn/thread_pool.h"
+
+#include <algorithm>
 #include <stdexcept>
 
 namespace autorig::nn {
 
 template <class T>
-const Mat<T>& MaxPoolGroups<T>::forward(const Mat<T>& x, Index group_size, Mode mode) {
+template <class Fn>
+void MaxPoolGroups<T>::split(ThreadPool* pool, Index groups, Index rows, Fn&& fn) const {
+  const int threads = pool != nullptr && !ThreadPool::inside_task() ? pool->threads() : 1;
+  if (threads == 1 || groups * rows * n_ < 65536) {  // too little to share
+    fn(Index{0}, groups, Index{0}, rows);
+    return;
+  }
+  // By groups when there are enough of them, else by rows in whole packets.
+  constexpr Index kWidth = Eigen::internal::packet_traits<T>::size;
+  pool->run(threads, [&](int t) {
+    if (groups >= 2 * threads) {
+      fn(groups * t / threads, groups * (t + 1) / threads, Index{0}, rows);
+    } else {
+      const Index packets = (rows + kWidth - 1) / kWidth;
+      const Index r0 = std::min(rows, packets * t / threads * kWidth);
+      const Index r1 = std::min(rows, packets * (t + 1) / threads * kWidth);
+      fn(Index{0}, groups, r0, r1);
+    }
+  });
+}
+
+template <class T>
+const Mat<T>& MaxPoolGroups<T>::forward(const Mat<T>& x, Index group_size, Mode mode,
+                                        ThreadPool* pool) {
   if (group_size <= 0 || x.cols() % group_size != 0)
     throw std::invalid_argument("MaxPoolGroups: " + std::to_string(x.cols()) +
                                 " columns do not split into groups of " + std::to_string(group_size));
@@ -13,34 +39,48 @@ const Mat<T>& MaxPoolGroups<T>::forward(const Mat<T>& x, Index group_size, Mode 
   in_cols_ = x.cols();
   x_ = &x;
   if (mode == Mode::kTrain) {
-    track_argmax(x);
+    track_argmax(x, pool);
     return y_;
   }
   // Inference: a vectorized max per group, no routing kept.
   const Index g = x.cols() / group_size;
   y_.resize(x.rows(), g);
-  for (Index gi = 0; gi < g; ++gi) y_.col(gi) = x.middleCols(gi * n_, n_).rowwise().maxCoeff();
+  split(pool, g, x.rows(), [&](Index g0, Index g1, Index r0, Index r1) {
+    for (Index gi = g0; gi < g1; ++gi)
+      y_.col(gi).segment(r0, r1 - r0) =
+          x.block(r0, gi * n_, r1 - r0, n_).rowwise().maxCoeff();
+  });
   have_argmax_ = false;
   return y_;
 }
 
 template <class T>
-void MaxPoolGroups<T>::track_argmax(const Mat<T>& x) {
-  namespace ei = Eigen::internal;
-  using P = typename ei::packet_traits<T>::type;
-  constexpr Index kWidth = ei::packet_traits<T>::size;
+void MaxPoolGroups<T>::track_argmax(const Mat<T>& x, ThreadPool* pool) {
   const Index c = x.rows(), g = x.cols() / n_;
   y_.resize(c, g);
   argmax_.resize(c, g);
+  split(pool, g, c, [&](Index g0, Index g1, Index r0, Index r1) {
+    track_argmax_block(x, g0, g1, r0, r1);
+  });
+  have_argmax_ = true;
+}
+
+// Groups [g0, g1), rows [r0, r1) of y_ and argmax_.
+template <class T>
+void MaxPoolGroups<T>::track_argmax_block(const Mat<T>& x, Index g0, Index g1, Index r0, Index r1) {
+  namespace ei = Eigen::internal;
+  using P = typename ei::packet_traits<T>::type;
+  constexpr Index kWidth = ei::packet_traits<T>::size;
+  const Index c = x.rows();
   // A column-by-column sweep (contiguous) with, per row, the running max and the offset k
   // of the column that holds it, k kept as a T in a packet (exact: groups are far smaller
   // than 2^24).  A strict > keeps the first index on ties, and NaN never wins.
-  for (Index gi = 0; gi < g; ++gi) {
+  for (Index gi = g0; gi < g1; ++gi) {
     const T* first = x.data() + gi * n_ * c;
     T* best = y_.data() + gi * c;
     Index* arg = argmax_.data() + gi * c;
-    Index r = 0;
-    for (; r + kWidth <= c; r += kWidth) {
+    Index r = r0;
+    for (; r + kWidth <= r1; r += kWidth) {
       P max = ei::ploadu<P>(first + r), at = ei::pset1<P>(T(0));
       for (Index k = 1; k < n_; ++k) {
         const P v = ei::ploadu<P>(first + k * c + r);
@@ -53,7 +93,7 @@ void MaxPoolGroups<T>::track_argmax(const Mat<T>& x) {
       ei::pstore(lanes, at);
       for (Index l = 0; l < kWidth; ++l) arg[r + l] = gi * n_ + static_cast<Index>(lanes[l]);
     }
-    for (; r < c; ++r) {
+    for (; r < r1; ++r) {
       T max = first[r];
       Index at = 0;
       for (Index k = 1; k < n_; ++k)
@@ -62,12 +102,11 @@ void MaxPoolGroups<T>::track_argmax(const Mat<T>& x) {
       arg[r] = gi * n_ + at;
     }
   }
-  have_argmax_ = true;
 }
 
 template <class T>
 const Mat<T>& MaxPoolGroups<T>::backward(const Mat<T>& dy) {
-  if (!have_argmax_) track_argmax(*x_);  // backward after an inference forward
+  if (!have_argmax_) track_argmax(*x_, nullptr);  // backward after an inference forward
   dx_.setZero(dy.rows(), in_cols_);
   for (Index gi = 0; gi < dy.cols(); ++gi)
     for (Index r = 0; r < dy.rows(); ++r) dx_(r, argmax_(r, gi)) += dy(r, gi);

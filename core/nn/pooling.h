@@ -9,16 +9,24 @@
 
 namespace autorig::nn {
 
+class ThreadPool;
+
 template <class T>
 class MaxPoolGroups {
  public:
   // Inference skips the argmax bookkeeping; a backward after it recomputes the routing.
-  const Mat<T>& forward(const Mat<T>& x, Index group_size, Mode mode = Mode::kTrain);
+  // With a pool, groups (or, when there are few, rows) are split between its threads.
+  const Mat<T>& forward(const Mat<T>& x, Index group_size, Mode mode = Mode::kTrain,
+                        ThreadPool* pool = nullptr);
   // dy: C × G → dx: C × (G·n), zero except at the argmax of each (channel, group).
   const Mat<T>& backward(const Mat<T>& dy);
 
  private:
-  void track_argmax(const Mat<T>& x);
+  // fn(g0, g1, r0, r1) over a split of groups × rows of y, on the pool when there is one.
+  template <class Fn>
+  void split(ThreadPool* pool, Index groups, Index rows, Fn&& fn) const;
+  void track_argmax(const Mat<T>& x, ThreadPool* pool);
+  void track_argmax_block(const Mat<T>& x, Index g0, Index g1, Index r0, Index r1);
   const Mat<T>* x_ = nullptr;
   bool have_argmax_ = false;
   Index n_ = 0, in_cols_ = 0;

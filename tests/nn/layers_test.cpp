@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <numeric>
+#include <tuple>
 
 namespace autorig::nn {
 namespace {
@@ -112,6 +113,22 @@ TEST(MaxPoolGroups, RoutesToTheFirstMaximumOnEveryLane) {
   for (Index rows : {1, 16, 37}) {
     check_max_pool_routing<float>(rows, 5, 3);
     check_max_pool_routing<double>(rows, 32, 2);
+  }
+}
+
+TEST(MaxPoolGroups, ThePoolSplitsGroupsOrRowsWithTheSameResult) {
+  ThreadPool threads(2);
+  // 2 groups of 1024 (split by rows, 37 rows: a partial packet) and 300 groups of 8.
+  for (const auto& [rows, groups, group] : {std::tuple<Index, Index, Index>{37, 2, 1024},
+                                            std::tuple<Index, Index, Index>{64, 300, 8}}) {
+    const Mat<float> x = Mat<float>::Random(rows, groups * group);
+    for (Mode mode : {Mode::kInfer, Mode::kTrain}) {
+      MaxPoolGroups<float> serial, pooled;
+      const Mat<float> want = serial.forward(x, group, mode);
+      ASSERT_EQ(pooled.forward(x, group, mode, &threads), want);
+      const Mat<float> dy = Mat<float>::Random(rows, groups);
+      ASSERT_EQ(pooled.backward(dy), serial.backward(dy));
+    }
   }
 }
 
