@@ -66,8 +66,9 @@ def main():
     if probe:
         tried = ", ".join(f"{k} {v:.0f}" for k, v in probe.get("gflops_by_core", {}).items()
                           if isinstance(v, (int, float)))
-        out.append(f"- PyTorch's OpenBLAS core, chosen by torch.mm 1024³ GFLOP/s: {tried} → "
-                   f"{probe.get('chosen') or '?'}")
+        out.append(f"- PyTorch runs every case twice, with the machine's OpenBLAS core (the env "
+                   f"above) and with the AVX-512 core chosen by torch.mm 1024³ GFLOP/s ({tried} → "
+                   f"{probe.get('chosen') or '?'}); the faster run of each case counts")
     if args.seconds is not None:
         out.append(f"- Total run time: {args.seconds} s")
     out.append("")
@@ -81,7 +82,8 @@ def main():
             continue
         shape, impl = key.split(":")[1], key.split(":")[2]
         label = {"eigen": "Eigen `noalias() = a*b`", "engine": f"ours nn::gemm ({ours.get('gemm', '?')})",
-                 "torch": "torch.mm"}.get(impl, impl)
+                 "torch": f"torch.mm ({r.get('openblas_core', '?')})",
+                 "torch-alt": f"torch.mm ({r.get('openblas_core', '?')})"}.get(impl, impl)
         if "median_ms" not in r:
             out.append(f"| {shape.replace(' ', '×')} | {label} | – | error | – | – |")
             continue
@@ -91,10 +93,11 @@ def main():
 
     out.append("## Models (1 call; infer = forward, train = zero_grad + forward + backward + Adam)")
     out.append("")
-    out.append("| model | mode | B | ours ms [p10–p90] | torch ms [p10–p90] | torch/ours | "
+    out.append("| model | mode | B | ours ms [p10–p90] | torch ms [p10–p90] | torch's OpenBLAS core "
+               "(the other core's ms) | torch/ours | "
                "GFLOP/call | ours GFLOP/s | torch GFLOP/s | ours allocs/call | "
                "torch allocs/call | iters ours/torch |")
-    out.append("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    out.append("|---|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|")
     seen = []
     for key in cases:
         parts = key.split(":")
@@ -102,10 +105,17 @@ def main():
             seen.append(tuple(parts[:3]))
     for model, mode, batch in seen:
         o = cases.get(f"{model}:{mode}:{batch}:ours", {})
-        t = cases.get(f"{model}:{mode}:{batch}:torch", {})
+        # PyTorch at its best: the faster of its two runs (machine core, AVX-512 core).
+        runs = [r for r in (cases.get(f"{model}:{mode}:{batch}:torch", {}),
+                            cases.get(f"{model}:{mode}:{batch}:torch-alt", {})) if "median_ms" in r]
+        runs.sort(key=lambda r: r["median_ms"])
+        t = runs[0] if runs else {}
+        other = (f"; {runs[1].get('openblas_core', '?')} {runs[1]['median_ms']:.1f}"
+                 if len(runs) > 1 else "")
         ratio = (t["median_ms"] / o["median_ms"]) if "median_ms" in o and "median_ms" in t else None
         gflop = o.get("gflop", t.get("gflop"))
         out.append(f"| {model} | {mode} | {batch} | {ms(o)} | {ms(t)} | "
+                   f"{t.get('openblas_core', '–')}{other} | "
                    f"{num(ratio, '{:.2f}×')} | {num(gflop, '{:.2f}')} | "
                    f"{num(o.get('gflops_achieved'))} | {num(t.get('gflops_achieved'))} | "
                    f"{allocs(o)} | {allocs(t)} | {o.get('iters', '–')}/{t.get('iters', '–')} |")

@@ -5,17 +5,18 @@
 # bench/results/latest.md (raw JSON lines: bench/results/latest.jsonl).
 #
 #   cmake --preset release && cmake --build --preset release --target rig-bench -j2
-#   bench/run.sh                       # about 10 min on 2 cores
+#   bench/run.sh                       # about 15 min on 2 cores
 #
 # Knobs (environment): BUILD_DIR (default build/release), POINTS (1024), THREADS (hardware
 # cores), INFER_SECONDS (8) / TRAIN_SECONDS (10): time budget per case — a case stops after
 # that many seconds once it has MIN_ITERS (3) timed iterations; MODELS (all five).
 #
 # PyTorch runs at its best: with the environment fixes of the issue (the allocator keeps
-# freed memory, the two thread pools sleep instead of spinning) and with the OpenBLAS core
-# that gives its torch.mm the most GFLOP/s here (probed first among the environment's
-# OPENBLAS_CORETYPE, SkylakeX, Cooperlake and auto-detection; the machine's default,
-# Haswell, halves it).  rig-bench runs in the unmodified environment: its GEMM is its own.
+# freed memory, the two thread pools sleep instead of spinning), and every case twice, with
+# the machine's OpenBLAS core (OPENBLAS_CORETYPE, Haswell here) and with the AVX-512 core
+# whose torch.mm 1024³ is fastest (probed first among SkylakeX, Cooperlake and
+# auto-detection); the report takes the faster run of each case, as neither core wins
+# everywhere.  rig-bench runs in the unmodified environment: its GEMM is its own.
 set -uo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -38,7 +39,7 @@ TORCH_ENV=(
   OPENBLAS_THREAD_TIMEOUT=4
 )
 
-# The OpenBLAS core for PyTorch: the fastest torch.mm at 1024³ (median of 2 s) wins.
+# The AVX-512 OpenBLAS core for PyTorch's second run: the fastest torch.mm at 1024³.
 best_core="" best_gflops=0 core_probes=""
 for core in "${OPENBLAS_CORETYPE:-}" SkylakeX Cooperlake auto; do
   [[ -z $core ]] && continue
@@ -47,12 +48,15 @@ for core in "${OPENBLAS_CORETYPE:-}" SkylakeX Cooperlake auto; do
     --threads "$THREADS" --max-seconds 2 --json | "$PY" -c 'import json,sys; print(json.load(sys.stdin)["gflops_achieved"])')
   echo "torch.mm 1024³ with OpenBLAS core $core: $gflops GFLOP/s" >&2
   core_probes+="\"$core\": ${gflops:-null}, "
-  if "$PY" -c "import sys; sys.exit(0 if float('${gflops:-0}') > float('$best_gflops') else 1)"; then
+  if [[ $core != "${OPENBLAS_CORETYPE:-}" ]] &&
+     "$PY" -c "import sys; sys.exit(0 if float('${gflops:-0}') > float('$best_gflops') else 1)"; then
     best_core=$core best_gflops=$gflops
   fi
 done
-if [[ $best_core == auto ]]; then TORCH_ENV=(-u OPENBLAS_CORETYPE "${TORCH_ENV[@]}");
-elif [[ -n $best_core ]]; then TORCH_ENV+=("OPENBLAS_CORETYPE=$best_core"); fi
+TORCH_ALT_ENV=("${TORCH_ENV[@]}")
+if [[ $best_core == auto ]]; then TORCH_ALT_ENV=(-u OPENBLAS_CORETYPE "${TORCH_ALT_ENV[@]}");
+else TORCH_ALT_ENV+=("OPENBLAS_CORETYPE=$best_core"); fi
+[[ -f $PRELOAD ]] && TORCH_ALT_ENV+=("LD_PRELOAD=$PRELOAD")
 [[ -f $PRELOAD ]] && TORCH_ENV+=("LD_PRELOAD=$PRELOAD")
 
 if [[ ! -x $BIN ]]; then
@@ -117,6 +121,8 @@ for shape in "1024 1024 1024" "1024 16384 512"; do
     --max-seconds 3 --json 2>/dev/null)"
   record "sgemm:$shape:torch" "$(env "${TORCH_ENV[@]}" "$PY" "$ROOT/bench/torch_bench.py" \
     --sgemm $shape --threads "$THREADS" --max-seconds 3 --json)"
+  record "sgemm:$shape:torch-alt" "$(env "${TORCH_ALT_ENV[@]}" "$PY" "$ROOT/bench/torch_bench.py" \
+    --sgemm $shape --threads "$THREADS" --max-seconds 3 --json)"
 done
 
 for model in $MODELS; do
@@ -130,6 +136,8 @@ for model in $MODELS; do
     echo "[$(($(date +%s) - started)) s] $model $mode B=$batch" >&2
     record "$model:$mode:$batch:ours" "$("$BIN" "${common[@]}" "${timing[@]}")"
     record "$model:$mode:$batch:torch" "$(env "${TORCH_ENV[@]}" "$PY" "$ROOT/bench/torch_bench.py" \
+      "${common[@]}" "${timing[@]}" --gflop "$gflop")"
+    record "$model:$mode:$batch:torch-alt" "$(env "${TORCH_ALT_ENV[@]}" "$PY" "$ROOT/bench/torch_bench.py" \
       "${common[@]}" "${timing[@]}" --gflop "$gflop")"
   done
 done
