@@ -3,6 +3,7 @@ target_sources(autorig_core PRIVATE
   models/model_config.cpp
   models/pct_baseline.cpp
   models/pct_encoder.cpp
+  models/point_latent_mlp.cpp
   models/ptcnn.cpp
   models/ptcnn_backbone.cpp
   models/registry.cpp)

@@ -30,36 +30,29 @@ PctBaselineSkin<T>::PctBaselineSkin(const ModelConfig& c)
     : SkinModel<T>(c),
       rng_(c.seed ^ 0xD7095u),
       encoder_(this->params_, "pct", c, &rng_),
-      vertex_mlp_(this->params_, "vertex_mlp", 3 + c.feat, c.mlp_hidden, c.feat),
-      joint_mlp_(this->params_, "joint_mlp", 3 + c.feat, c.mlp_hidden, c.feat) {
+      vertex_mlp_(this->params_, "vertex_mlp", 3, c.feat, c.mlp_hidden, c.feat),
+      joint_mlp_(this->params_, "joint_mlp", 3, c.feat, c.mlp_hidden, c.feat) {
   this->params_.finalize(c.seed);
 }
 
 template <class T>
 const Mat<T>& PctBaselineSkin<T>::forward(const Mat<T>& points, const Mat<T>& joints, Index batch,
                                           Mode mode) {
-  n_ = points.cols() / batch;
-  j_ = joints.cols() / batch;
   nn::activation_forward<T>(nn::Activation::kReLU, encoder_.forward(points, batch, mode), latent_);
-  concat_broadcast<T>(points, latent_, n_, vertex_in_);  // (3+feat) × (B·N)
-  concat_broadcast<T>(joints, latent_, j_, joint_in_);   // (3+feat) × (B·J)
-  const Mat<T>& v = vertex_mlp_.forward(vertex_in_, mode);
-  const Mat<T>& jf = joint_mlp_.forward(joint_in_, mode);
+  const Mat<T>& v = vertex_mlp_.forward(points, latent_, mode);  // feat × (B·N)
+  const Mat<T>& jf = joint_mlp_.forward(joints, latent_, mode);  // feat × (B·J)
   return similarity_.forward(v, jf, batch, this->params_.pool());
 }
 
 template <class T>
 const Mat<T>& PctBaselineSkin<T>::backward(const Mat<T>& dskin) {
   similarity_.backward(dskin);
-  const Mat<T>& dvin = vertex_mlp_.backward(similarity_.dv());
-  const Mat<T>& djin = joint_mlp_.backward(similarity_.djf());
-  sum_broadcast_grad<T>(dvin, 3, n_, dlatent_);
-  sum_broadcast_grad<T>(djin, 3, j_, scratch_);
-  dlatent_ += scratch_;
+  vertex_mlp_.backward(similarity_.dv(), false);
+  joint_mlp_.backward(similarity_.djf(), true);
+  dlatent_ = vertex_mlp_.dg() + joint_mlp_.dg();
   nn::activation_backward<T>(nn::Activation::kReLU, latent_, dlatent_, dlatent_);
   encoder_.backward(dlatent_);
-  djoints_ = djin.topRows(3);
-  return djoints_;
+  return joint_mlp_.dp();
 }
 
 template class PctBaselineSkeleton<float>;

@@ -3,6 +3,7 @@
 #include "core/models/blocks.h"
 #include "core/models/model.h"
 #include "core/models/pct_encoder.h"
+#include "core/models/point_latent_mlp.h"
 
 namespace autorig::models {
 
@@ -22,7 +23,8 @@ class PctBaselineSkeleton final : public SkeletonModel<T> {
 };
 
 // latent = ReLU(PctEncoder(points)); V = vertex_mlp([xyz; latent]); Jf = joint_mlp([joint; latent]);
-// skin = softmax over joints of Jfᵀ V / √feat
+// skin = softmax over joints of Jfᵀ V / √feat.  The MLPs never form [·; latent]
+// (point_latent_mlp.h).
 template <class T>
 class PctBaselineSkin final : public SkinModel<T> {
  public:
@@ -34,12 +36,10 @@ class PctBaselineSkin final : public SkinModel<T> {
  private:
   nn::Rng rng_;
   PctEncoder<T> encoder_;
-  MlpEncoder<T> vertex_mlp_, joint_mlp_;
+  PointLatentMlp<T> vertex_mlp_, joint_mlp_;
   SimilaritySoftmax<T> similarity_;
-  Index n_ = 0, j_ = 0;
-  Mat<T> latent_;                  // feat × B
-  Mat<T> vertex_in_, joint_in_;    // (3+feat) × (B·N), (3+feat) × (B·J)
-  Mat<T> dlatent_, scratch_, djoints_;
+  Mat<T> latent_;  // feat × B
+  Mat<T> dlatent_;
 };
 
 }  // namespace autorig::models
