@@ -1,6 +1,7 @@
 #include "core/nn/batchnorm.h"
 
 #include "core/nn/batch_stat_reducer.h"
+#include "core/nn/thread_pool.h"
 
 #include <algorithm>
 #include <span>
@@ -12,42 +13,72 @@ namespace {
 // Per-channel passes over a C × M activation, one column at a time (contiguous, SIMD
 // across the channels), each in a single sweep.  Sums run in blocks of kBlock columns
 // that are then added, which keeps float rounding at about √(M/kBlock)·kBlock·ε
-// instead of M·ε for M = B·N·K ≈ 10⁵ columns.
+// instead of M·ε for M = B·N·K ≈ 10⁵ columns.  The blocks are the unit of the split over
+// the pool: each block's partial sum is the same on any thread, and the partials are
+// added in block order, so the pool changes no bit.
 constexpr Index kBlock = 256;
 
+// fn(j0, j1) over ranges of whole blocks covering [0, m), on the pool when it pays.
+template <class Fn>
+void for_column_ranges(ThreadPool* pool, Index rows, Index m, Fn&& fn) {
+  const Index blocks = (m + kBlock - 1) / kBlock;
+  const int threads = pool != nullptr && !ThreadPool::inside_task() && rows * m >= 65536
+                          ? static_cast<int>(std::min<Index>(pool->threads(), blocks))
+                          : 1;
+  if (threads <= 1) {
+    fn(Index{0}, m);
+    return;
+  }
+  pool->run(threads, [&](int t) {
+    const Index b0 = blocks * t / threads, b1 = blocks * (t + 1) / threads;
+    fn(b0 * kBlock, std::min(m, b1 * kBlock));
+  });
+}
+
 // sum = Σ_m x(:, m)   (and sum_xy = Σ_m x(:, m) ⊙ y(:, m) when y is given)
-// block, block_xy: scratch (kept by the caller, so a step does not allocate).
+// part, part_xy: C × blocks scratch (kept by the caller, so a step does not allocate).
 template <class T>
-void channel_sums(const Mat<T>& x, const Mat<T>* y, Vec<T>& sum, Vec<T>* sum_xy, Vec<T>& block,
-                  Vec<T>& block_xy) {
-  const Index c = x.rows(), m = x.cols();
-  sum.setZero(c);
-  if (sum_xy) sum_xy->setZero(c);
-  for (Index j0 = 0; j0 < m; j0 += kBlock) {
-    const Index j1 = std::min(m, j0 + kBlock);
-    block = x.col(j0);
-    if (y) block_xy = x.col(j0).cwiseProduct(y->col(j0));
-    for (Index j = j0 + 1; j < j1; ++j) {
-      block += x.col(j);
-      if (y) block_xy.array() += x.col(j).array() * y->col(j).array();
+void channel_sums(ThreadPool* pool, const Mat<T>& x, const Mat<T>* y, Vec<T>& sum, Vec<T>* sum_xy,
+                  Mat<T>& part, Mat<T>& part_xy) {
+  const Index c = x.rows(), m = x.cols(), blocks = (m + kBlock - 1) / kBlock;
+  part.resize(c, blocks);
+  if (y) part_xy.resize(c, blocks);
+  for_column_ranges(pool, c, m, [&](Index a, Index z) {
+    for (Index j0 = a; j0 < z; j0 += kBlock) {
+      const Index j1 = std::min(m, j0 + kBlock);
+      auto block = part.col(j0 / kBlock);
+      block = x.col(j0);
+      for (Index j = j0 + 1; j < j1; ++j) block += x.col(j);
+      if (!y) continue;
+      auto block_xy = part_xy.col(j0 / kBlock);
+      block_xy = x.col(j0).cwiseProduct(y->col(j0));
+      for (Index j = j0 + 1; j < j1; ++j) block_xy.array() += x.col(j).array() * y->col(j).array();
     }
-    sum += block;
-    if (sum_xy) *sum_xy += block_xy;
+  });
+  sum.setZero(c);
+  for (Index bi = 0; bi < blocks; ++bi) sum += part.col(bi);
+  if (sum_xy) {
+    sum_xy->setZero(c);
+    for (Index bi = 0; bi < blocks; ++bi) *sum_xy += part_xy.col(bi);
   }
 }
 
 // Σ_m (x(:, m) − mean)²
 template <class T>
-void centred_square_sums(const Mat<T>& x, const Vec<T>& mean, Vec<T>& out, Vec<T>& block) {
-  const Index c = x.rows(), m = x.cols();
+void centred_square_sums(ThreadPool* pool, const Mat<T>& x, const Vec<T>& mean, Vec<T>& out,
+                         Mat<T>& part) {
+  const Index c = x.rows(), m = x.cols(), blocks = (m + kBlock - 1) / kBlock;
+  part.resize(c, blocks);
+  for_column_ranges(pool, c, m, [&](Index a, Index z) {
+    for (Index j0 = a; j0 < z; j0 += kBlock) {
+      auto block = part.col(j0 / kBlock);
+      block.setZero();
+      for (Index j = j0; j < std::min(m, j0 + kBlock); ++j)
+        block.array() += (x.col(j) - mean).array().square();
+    }
+  });
   out.setZero(c);
-  block.resize(c);
-  for (Index j0 = 0; j0 < m; j0 += kBlock) {
-    const Index j1 = std::min(m, j0 + kBlock);
-    block.setZero();
-    for (Index j = j0; j < j1; ++j) block.array() += (x.col(j) - mean).array().square();
-    out += block;
-  }
+  for (Index bi = 0; bi < blocks; ++bi) out += part.col(bi);
 }
 
 }  // namespace
@@ -67,6 +98,7 @@ Mat<T>& BatchNorm<T>::forward(const Mat<T>& x, Mode mode) {
     throw std::invalid_argument("BatchNorm: input has " + std::to_string(x.rows()) +
                                 " channels, expected " + std::to_string(channels_));
   const Index m = x.cols();
+  ThreadPool* pool = store_->pool();
   mode_ = mode;
   auto rmean = store_->buffer(running_mean_).col(0);
   auto rvar = store_->buffer(running_var_).col(0);
@@ -74,7 +106,7 @@ Mat<T>& BatchNorm<T>::forward(const Mat<T>& x, Mode mode) {
     // Two reading passes (the mean, then the centred variance) and one writing both x̂
     // and y.  Synchronized: each pass's sums are reduced over the ranks (in double).
     BatchStatReducer* reducer = store_->batch_stat_reducer();
-    channel_sums<T>(x, nullptr, mean_, nullptr, block_, block_xy_);
+    channel_sums<T>(pool, x, nullptr, mean_, nullptr, part_, part_xy_);
     double total = static_cast<double>(m);
     if (reducer) {  // Σx and the column count
       stats_.resize(channels_ + 1);
@@ -85,7 +117,7 @@ Mat<T>& BatchNorm<T>::forward(const Mat<T>& x, Mode mode) {
     }
     if (total < 2) throw std::invalid_argument("BatchNorm: training needs more than one value per channel");
     mean_ = reducer ? Vec<T>((stats_.head(channels_) / total).template cast<T>()) : Vec<T>(mean_ / T(m));
-    centred_square_sums<T>(x, mean_, var_, block_);
+    centred_square_sums<T>(pool, x, mean_, var_, part_);
     if (reducer) {
       stats_ = var_.template cast<double>();
       reducer->allreduce_sum(std::span<double>(stats_.data(), static_cast<std::size_t>(stats_.size())));
@@ -102,10 +134,12 @@ Mat<T>& BatchNorm<T>::forward(const Mat<T>& x, Mode mode) {
     const auto beta = store_->value(bias_).col(0);
     xhat_.resize(channels_, m);
     y_.resize(channels_, m);
-    for (Index j = 0; j < m; ++j) {
-      xhat_.col(j) = (x.col(j) - mean_).cwiseProduct(inv_std_);
-      y_.col(j) = xhat_.col(j).cwiseProduct(gamma) + beta;
-    }
+    for_column_ranges(pool, channels_, m, [&](Index j0, Index j1) {
+      for (Index j = j0; j < j1; ++j) {
+        xhat_.col(j) = (x.col(j) - mean_).cwiseProduct(inv_std_);
+        y_.col(j) = xhat_.col(j).cwiseProduct(gamma) + beta;
+      }
+    });
     return y_;
   } else {
     // One pass: y = x·γ/σ + (β − μ·γ/σ).
@@ -128,13 +162,14 @@ void BatchNorm<T>::inference_affine(Vec<T>& scale, Vec<T>& shift) {
 template <class T>
 const Mat<T>& BatchNorm<T>::backward(const Mat<T>& dy) {
   const Index m = dy.cols();
+  ThreadPool* pool = store_->pool();
   const auto gamma = store_->value(weight_).col(0);
   if (mode_ == Mode::kInfer) {
     xhat_ = x_->colwise() - store_->buffer(running_mean_).col(0);
     xhat_.array().colwise() *= inv_std_.array();
   }
   // One pass for both sums: Σdy (dβ) and Σdy ⊙ x̂ (dγ), this rank's columns.
-  channel_sums<T>(dy, &xhat_, mean_, &var_, block_, block_xy_);
+  channel_sums<T>(pool, dy, &xhat_, mean_, &var_, part_, part_xy_);
   store_->grad(weight_).col(0) += var_;
   store_->grad(bias_).col(0) += mean_;
   scale_ = gamma.array() * inv_std_.array();  // C
@@ -153,8 +188,10 @@ const Mat<T>& BatchNorm<T>::backward(const Mat<T>& dy) {
       var_ /= T(m);
     }
     dx_.resize(channels_, m);
-    for (Index j = 0; j < m; ++j)
-      dx_.col(j) = ((dy.col(j) - mean_) - xhat_.col(j).cwiseProduct(var_)).cwiseProduct(scale_);
+    for_column_ranges(pool, channels_, m, [&](Index j0, Index j1) {
+      for (Index j = j0; j < j1; ++j)
+        dx_.col(j) = ((dy.col(j) - mean_) - xhat_.col(j).cwiseProduct(var_)).cwiseProduct(scale_);
+    });
   } else {
     dx_ = dy.array().colwise() * scale_.array();
   }

@@ -44,7 +44,7 @@ class BatchNorm {
   Vec<T> inv_std_;  // C
   Vec<T> mean_, var_, scale_, shift_;  // C: batch statistics (backward: the two channel means), γ/σ, β − μγ/σ
   Mat<T> y_, dx_;
-  Vec<T> block_, block_xy_;  // C: scratch of the blocked channel sums
+  Mat<T> part_, part_xy_;  // C × blocks: scratch of the blocked channel sums
   Eigen::VectorXd stats_;  // reduced sums (synchronized mode)
   double total_ = 0;       // columns over all ranks in the last training forward
 };

@@ -77,6 +77,24 @@ TEST(BatchNorm, TrainingUsesBatchStatisticsAndUpdatesRunningOnes) {
   EXPECT_NEAR(yi(0, 3), (6 - 0.3) / std::sqrt(0.9 + 1.4 / 3 * 1 + 1e-5), 1e-12);
 }
 
+TEST(BatchNorm, ThePoolChangesNoBit) {
+  // 5000 columns: 20 blocks of 256 with a partial one, split between two threads.
+  ThreadPool threads(2);
+  const Mat<float> x = Mat<float>::Random(24, 5000), dy = Mat<float>::Random(24, 5000);
+  ParamStore<float> serial_store, pooled_store;
+  BatchNorm<float> serial(serial_store, "bn", 24), pooled(pooled_store, "bn", 24);
+  serial_store.finalize(3);
+  pooled_store.finalize(3);
+  pooled_store.set_pool(&threads);
+  ASSERT_EQ(pooled.forward(x, Mode::kTrain), serial.forward(x, Mode::kTrain));
+  ASSERT_EQ(pooled.backward(dy), serial.backward(dy));
+  const auto grads = [](ParamStore<float>& st) {
+    return std::vector<float>(st.grads(), st.grads() + st.size());
+  };
+  ASSERT_EQ(grads(pooled_store), grads(serial_store));
+  ASSERT_EQ(Mat<float>(pooled_store.buffer(1)), Mat<float>(serial_store.buffer(1)));  // running variance
+}
+
 TEST(Softmax, ColumnsAndRowsSumToOne) {
   M x(2, 3);
   x << 1, 2, 3, 4, 1000, -1000;  // large values must not overflow
