@@ -42,7 +42,7 @@ void PointLatentMlp<T>::first_layer(Mode mode) {
                T(1), T(0), RowShiftAct<T>{per_sample_.col(b).data()});
   }
   h_ = &bn_.forward(z_, mode);
-  nn::activation_forward<T>(Activation::kReLU, *h_, *h_);
+  nn::activation_forward<T>(Activation::kReLU, *h_, *h_, pool);
 }
 
 template <class T>
@@ -85,7 +85,7 @@ void PointLatentMlp<T>::backward(const Mat<T>& dy, bool want_dp) {
   }
   nn::ThreadPool* pool = store_->pool();
   const Mat<T>& dh = l2_.backward(dy);
-  nn::activation_backward<T>(Activation::kReLU, *h_, dh, dpre_);
+  nn::activation_backward<T>(Activation::kReLU, *h_, dh, dpre_, pool);
   const Mat<T>& dz = bn_.backward(dpre_);  // hidden × (B·n)
   auto w = store_->value(w_);
   auto dw = store_->grad(w_);

@@ -1,6 +1,7 @@
 #include "core/nn/activation.h"
 
 #include "core/nn/shape_checks.h"
+#include "core/nn/thread_pool.h"
 
 namespace autorig::nn {
 namespace {
@@ -25,22 +26,23 @@ void gate_by_sign(const T* y, const T* dy, T* dx, Index n, T slope) {
 }  // namespace
 
 template <class T>
-void activation_forward(Activation act, const Mat<T>& x, Mat<T>& y) {
-  switch (act) {
-    case Activation::kNone:
-      if (&x != &y) y = x;
-      break;
-    case Activation::kReLU:
-      y = x.cwiseMax(T(0));
-      break;
-    case Activation::kLeakyReLU:
-      y = x.cwiseMax(T(kLeakySlope) * x);  // = x > 0 ? x : slope·x for 0 < slope < 1
-      break;
+void activation_forward(Activation act, const Mat<T>& x, Mat<T>& y, ThreadPool* pool) {
+  if (act == Activation::kNone) {
+    if (&x != &y) y = x;
+    return;
   }
+  if (&x != &y) y.resize(x.rows(), x.cols());
+  for_ranges(pool, x.cols(), x.rows(), [&](std::int64_t c0, std::int64_t c1) {
+    const auto in = x.middleCols(c0, c1 - c0);
+    auto out = y.middleCols(c0, c1 - c0);
+    if (act == Activation::kReLU) out = in.cwiseMax(T(0));
+    else out = in.cwiseMax(T(kLeakySlope) * in);  // = x > 0 ? x : slope·x for 0 < slope < 1
+  });
 }
 
 template <class T>
-void activation_backward(Activation act, const Mat<T>& y, const Mat<T>& dy, Mat<T>& dx) {
+void activation_backward(Activation act, const Mat<T>& y, const Mat<T>& dy, Mat<T>& dx,
+                         ThreadPool* pool) {
   switch (act) {
     case Activation::kNone:
       if (&dy != &dx) dx = dy;
@@ -50,9 +52,11 @@ void activation_backward(Activation act, const Mat<T>& y, const Mat<T>& dy, Mat<
       if (y.rows() != dy.rows() || y.cols() != dy.cols())
         throw std::invalid_argument("activation_backward: y " + dims(y.rows(), y.cols()) +
                                     " vs dy " + dims(dy.rows(), dy.cols()));
-      dx.resize(dy.rows(), dy.cols());
-      gate_by_sign(y.data(), dy.data(), dx.data(), dy.size(),
-                   act == Activation::kReLU ? T(0) : T(kLeakySlope));
+      if (&dx != &dy) dx.resize(dy.rows(), dy.cols());
+      for_ranges(pool, dy.size(), 1, [&](std::int64_t b, std::int64_t e) {
+        gate_by_sign(y.data() + b, dy.data() + b, dx.data() + b, e - b,
+                     act == Activation::kReLU ? T(0) : T(kLeakySlope));
+      });
       break;
   }
 }
@@ -82,12 +86,12 @@ const Mat<T>& Dropout<T>::backward(const Mat<T>& dy) {
   return dx_;
 }
 
-template void activation_forward<float>(Activation, const Mat<float>&, Mat<float>&);
-template void activation_forward<double>(Activation, const Mat<double>&, Mat<double>&);
+template void activation_forward<float>(Activation, const Mat<float>&, Mat<float>&, ThreadPool*);
+template void activation_forward<double>(Activation, const Mat<double>&, Mat<double>&, ThreadPool*);
 template void activation_backward<float>(Activation, const Mat<float>&, const Mat<float>&,
-                                         Mat<float>&);
+                                          Mat<float>&, ThreadPool*);
 template void activation_backward<double>(Activation, const Mat<double>&, const Mat<double>&,
-                                          Mat<double>&);
+                                          Mat<double>&, ThreadPool*);
 template class Dropout<float>;
 template class Dropout<double>;
 

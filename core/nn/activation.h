@@ -10,12 +10,15 @@ namespace autorig::nn {
 enum class Activation { kNone, kReLU, kLeakyReLU };  // LeakyReLU slope 0.2 (conv_fuse)
 inline constexpr double kLeakySlope = 0.2;
 
-// y = act(x); x and y may be the same matrix.
+class ThreadPool;
+
+// y = act(x); x and y may be the same matrix.  With a pool, split by columns.
 template <class T>
-void activation_forward(Activation act, const Mat<T>& x, Mat<T>& y);
+void activation_forward(Activation act, const Mat<T>& x, Mat<T>& y, ThreadPool* pool = nullptr);
 // dx = dy ⊙ act'(x), computed from y = act(x); dy and dx may be the same matrix.
 template <class T>
-void activation_backward(Activation act, const Mat<T>& y, const Mat<T>& dy, Mat<T>& dx);
+void activation_backward(Activation act, const Mat<T>& y, const Mat<T>& dy, Mat<T>& dx,
+                         ThreadPool* pool = nullptr);
 
 // Inverted dropout with probability p; masks drawn from an injected generator so a run
 // is reproducible.  Identity in inference or when p == 0.

@@ -27,7 +27,7 @@ const Mat<T>& ConvBnAct<T>::forward(const Mat<T>& x, Mode mode) {
   }
   Mat<T>& z = conv_.forward(x);
   y_ = bn_ ? &bn_->forward(z, mode) : &z;
-  activation_forward<T>(act_, *y_, *y_);  // in place: backward needs only the output
+  activation_forward<T>(act_, *y_, *y_, conv_.pool());  // in place: backward needs only the output
   return *y_;
 }
 
@@ -38,7 +38,7 @@ const Mat<T>& ConvBnAct<T>::backward(const Mat<T>& dy, bool want_dx) {
     activation_forward<T>(act_, *y_, *y_);
     folded_ = false;
   }
-  activation_backward<T>(act_, *y_, dy, dpre_);
+  activation_backward<T>(act_, *y_, dy, dpre_, conv_.pool());
   return conv_.backward(bn_ ? bn_->backward(dpre_) : dpre_, want_dx);
 }
 

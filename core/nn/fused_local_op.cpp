@@ -35,7 +35,7 @@ const Mat<T>& FusedLocalOp<T>::forward(const Mat<T>& feats, const SampleAndGroup
   } else {
     gather(p_, q_, z_, /*relu=*/false);
     y1_ = &bn1_.forward(z_, mode);
-    activation_forward<T>(Activation::kReLU, *y1_, *y1_);
+    activation_forward<T>(Activation::kReLU, *y1_, *y1_, store_->pool());
   }
   return pool_.forward(conv2_.forward(*y1_, mode), k, mode, store_->pool());
 }
@@ -64,11 +64,11 @@ const Mat<T>& FusedLocalOp<T>::backward(const Mat<T>& dy) {
     matmul(store_->pool(), Op::kN, wd_, Op::kN, fc_, q_);
     gather(p_, q_, z_, /*relu=*/false);
     y1_ = &bn1_.forward(z_, Mode::kInfer);
-    activation_forward<T>(Activation::kReLU, *y1_, *y1_);
+    activation_forward<T>(Activation::kReLU, *y1_, *y1_, store_->pool());
     folded_ = false;
   }
   const Mat<T>& dy1 = conv2_.backward(pool_.backward(dy));
-  activation_backward<T>(Activation::kReLU, *y1_, dy1, dz_);
+  activation_backward<T>(Activation::kReLU, *y1_, dy1, dz_, store_->pool());
   const Mat<T>& dz = bn1_.backward(dz_);
   const IndexVec& centres = group_->centres();
   const IndexVec& nbrs = group_->neighbours();

@@ -80,6 +80,13 @@ void softmax_rows_accumulate(E&& e, S&& colsum, Vec<T>& row_max, Vec<T>& row_sum
   }
 }
 
+// fn(first column, width) over parts of x's columns, on the pool (elementwise passes).
+template <class T, class Fn>
+void for_columns(ThreadPool* pool, const Mat<T>& x, Fn&& fn) {
+  for_ranges(pool, x.cols(), x.rows(),
+             [&](std::int64_t c0, std::int64_t c1) { fn(Index(c0), Index(c1 - c0)); });
+}
+
 }  // namespace
 
 template <class T>
@@ -156,7 +163,12 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
     throw std::invalid_argument("SA_Layer: inconsistent batch/point counts");
   batch_ = batch;
   n_ = x.cols() / batch;
-  h_ = x + xyz_proj_.forward(xyz);
+  ThreadPool* pool = store_->pool();
+  const Mat<T>& pos = xyz_proj_.forward(xyz);
+  h_.resize(x.rows(), x.cols());
+  for_columns(pool, x, [&](Index c0, Index w) {
+    h_.middleCols(c0, w) = x.middleCols(c0, w) + pos.middleCols(c0, w);
+  });
   q_conv_.forward(h_);
   k_conv_.forward(h_);
   const Mat<T>& v = v_conv_.forward(h_);
@@ -175,23 +187,34 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
       xr.array().rowwise() /= colsum_.col(b).transpose().array();  // · diag(1/s) = v · Â
     }
   }
-  if (mode != Mode::kInfer) diff_ = h_ - xr_;  // inference: written by stream_sample
-  y_ = h_ + trans_.forward(diff_, mode);
+  if (mode != Mode::kInfer) {  // inference: written by stream_sample
+    for_columns(pool, h_, [&](Index c0, Index w) {
+      diff_.middleCols(c0, w) = h_.middleCols(c0, w) - xr_.middleCols(c0, w);
+    });
+  }
+  const Mat<T>& r = trans_.forward(diff_, mode);
+  y_.resize(h_.rows(), h_.cols());
+  for_columns(pool, h_, [&](Index c0, Index w) {
+    y_.middleCols(c0, w) = h_.middleCols(c0, w) + r.middleCols(c0, w);
+  });
   return y_;
 }
 
 template <class T>
 const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
   if (!maps_stored_) store_maps();
+  ThreadPool* pool = store_->pool();
   const Mat<T>& dd = trans_.backward(dy);  // d(h − x_r)
-  dh_ = dy + dd;
+  dh_.resize(dy.rows(), dy.cols());
+  for_columns(pool, dy, [&](Index c0, Index w) {
+    dh_.middleCols(c0, w) = dy.middleCols(c0, w) + dd.middleCols(c0, w);
+  });
   const Mat<T>& q = q_conv_.output();
   const Mat<T>& k = k_conv_.output();
   const Mat<T>& v = v_conv_.output();
   dq_.resize(q.rows(), q.cols());
   dk_.resize(k.rows(), k.cols());
   dv_.resize(v.rows(), v.cols());
-  ThreadPool* pool = store_->pool();
   const int lanes = column_lanes(n_);
   partial_.resize(n_, lanes);
   for (Index b = 0; b < batch_; ++b) {
@@ -227,9 +250,12 @@ const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
     matmul(pool, Op::kN, k.middleCols(b * n_, n_), Op::kN, d_attn_, dq);  // dq = k · dEᵀ
     matmul(pool, Op::kN, q.middleCols(b * n_, n_), Op::kT, d_attn_, dk);  // dk = q · dE
   }
-  dh_ += q_conv_.backward(dq_);
-  dh_ += k_conv_.backward(dk_);
-  dh_ += v_conv_.backward(dv_);
+  const std::pair<Dense<T>*, const Mat<T>*> convs[] = {{&q_conv_, &dq_}, {&k_conv_, &dk_},
+                                                       {&v_conv_, &dv_}};
+  for (const auto& [conv, dout] : convs) {
+    const Mat<T>& dx = conv->backward(*dout);
+    for_columns(pool, dh_, [&](Index c0, Index w) { dh_.middleCols(c0, w) += dx.middleCols(c0, w); });
+  }
   xyz_proj_.backward(dh_, /*want_dx=*/false);
   return dh_;
 }

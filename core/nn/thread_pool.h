@@ -4,6 +4,7 @@
 // pool everything runs on the calling thread.
 #pragma once
 
+#include <algorithm>
 #include <atomic>
 #include <cstdint>
 #include <memory>
@@ -58,5 +59,22 @@ class ThreadPool {
   std::atomic<int> pending_{0};
   std::atomic<bool> stop_{false};
 };
+
+// fn(begin, end) over contiguous parts of [0, n), one per thread of the pool; a single
+// fn(0, n) on the calling thread without a pool, inside a task, or when n · cost (in
+// elements touched) is too small to pay for a fork.  For work whose result does not depend
+// on where [0, n) is cut (elementwise passes).
+template <class Fn>
+void for_ranges(ThreadPool* pool, std::int64_t n, std::int64_t cost, Fn&& fn) {
+  constexpr std::int64_t kMinWork = 1 << 16;
+  const int threads = pool == nullptr || ThreadPool::inside_task() || n * cost < kMinWork
+                          ? 1
+                          : static_cast<int>(std::min<std::int64_t>(pool->threads(), n));
+  if (threads <= 1) {
+    if (n > 0) fn(std::int64_t{0}, n);
+    return;
+  }
+  pool->run(threads, [&](int t) { fn(n * t / threads, n * (t + 1) / threads); });
+}
 
 }  // namespace autorig::nn
