@@ -22,16 +22,8 @@ constexpr Index kBlock = 256;
 template <class Fn>
 void for_column_ranges(ThreadPool* pool, Index rows, Index m, Fn&& fn) {
   const Index blocks = (m + kBlock - 1) / kBlock;
-  const int threads = pool != nullptr && !ThreadPool::inside_task() && rows * m >= 65536
-                          ? static_cast<int>(std::min<Index>(pool->threads(), blocks))
-                          : 1;
-  if (threads <= 1) {
-    fn(Index{0}, m);
-    return;
-  }
-  pool->run(threads, [&](int t) {
-    const Index b0 = blocks * t / threads, b1 = blocks * (t + 1) / threads;
-    fn(b0 * kBlock, std::min(m, b1 * kBlock));
+  for_ranges(pool, blocks, rows * kBlock, [&](std::int64_t b0, std::int64_t b1) {
+    fn(Index(b0) * kBlock, std::min(m, Index(b1) * kBlock));
   });
 }
 

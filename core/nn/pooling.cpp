@@ -10,22 +10,18 @@ namespace autorig::nn {
 template <class T>
 template <class Fn>
 void MaxPoolGroups<T>::split(ThreadPool* pool, Index groups, Index rows, Fn&& fn) const {
-  const int threads = pool != nullptr && !ThreadPool::inside_task() ? pool->threads() : 1;
-  if (threads == 1 || groups * rows * n_ < 65536) {  // too little to share
-    fn(Index{0}, groups, Index{0}, rows);
+  // By groups when there are enough of them, else by rows in whole packets.
+  const int threads = pool != nullptr ? pool->threads() : 1;
+  if (groups >= 2 * threads) {
+    for_ranges(pool, groups, rows * n_, [&](std::int64_t g0, std::int64_t g1) {
+      fn(Index(g0), Index(g1), Index{0}, rows);
+    });
     return;
   }
-  // By groups when there are enough of them, else by rows in whole packets.
   constexpr Index kWidth = Eigen::internal::packet_traits<T>::size;
-  pool->run(threads, [&](int t) {
-    if (groups >= 2 * threads) {
-      fn(groups * t / threads, groups * (t + 1) / threads, Index{0}, rows);
-    } else {
-      const Index packets = (rows + kWidth - 1) / kWidth;
-      const Index r0 = std::min(rows, packets * t / threads * kWidth);
-      const Index r1 = std::min(rows, packets * (t + 1) / threads * kWidth);
-      fn(Index{0}, groups, r0, r1);
-    }
+  const Index packets = (rows + kWidth - 1) / kWidth;
+  for_ranges(pool, packets, groups * n_ * kWidth, [&](std::int64_t p0, std::int64_t p1) {
+    fn(Index{0}, groups, std::min(rows, Index(p0) * kWidth), std::min(rows, Index(p1) * kWidth));
   });
 }
 
