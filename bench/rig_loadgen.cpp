@@ -8,6 +8,7 @@
 // Each concurrency level in the list is one run, one after the other, on one channel.  The
 // latency is the client's: from the call to its reply, including serialization; requests
 // that fail are counted by code and left out of the latency percentiles.
+#include "client/flag_value.h"
 #include "client/service_client.h"
 #include "client/uint_option.h"
 
@@ -157,10 +158,7 @@ int main(int argc, char** argv) {
     LoadConfig c;
     for (std::size_t i = 0; i < args.size(); ++i) {
       const std::string& a = args[i];
-      const auto value = [&]() -> const std::string& {
-        if (i + 1 >= args.size()) throw std::invalid_argument(a + " needs a value");
-        return args[++i];
-      };
+      const auto value = [&]() -> const std::string& { return flag_value(args, i); };
       if (a == "--mesh") c.mesh = value();
       else if (a == "--concurrency") c.concurrency = parse_list(value());
       else if (a == "--duration") c.duration_seconds = static_cast<double>(parse_uint_option(a, value(), 86400));

@@ -1,5 +1,6 @@
 #include "client/convert_command.h"
 
+#include "client/flag_value.h"
 #include "core/io/npz_writer.h"
 #include "core/mesh/import.h"
 #include "core/mesh/normalize.h"
@@ -61,10 +62,7 @@ ConvertConfig parse_convert_args(const std::vector<std::string>& args) {
   ConvertConfig c;
   std::vector<std::string> positional;
   for (std::size_t i = 0; i < args.size(); ++i) {
-    const auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
-      return args[++i];
-    };
+    const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     const std::string& a = args[i];
     if (a == "--naming") {
       const std::string& v = value();

@@ -1,5 +1,6 @@
 #include "client/demo_command.h"
 
+#include "client/flag_value.h"
 #include "core/io/npy.h"
 #include "core/models/model.h"
 #include "core/nn/rng.h"
@@ -55,10 +56,7 @@ int run_demo(const std::vector<std::string>& args) {
   std::string out_dir = "out/demo";
   std::string skeleton_name = "ptcnn-skeleton", skin_name = "ptcnn-skin";
   for (std::size_t i = 0; i < args.size(); ++i) {
-    const auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
-      return args[++i];
-    };
+    const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (args[i] == "--out") out_dir = value();
     else if (args[i] == "--skeleton-model") skeleton_name = value();
     else if (args[i] == "--skin-model") skin_name = value();

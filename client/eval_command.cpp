@@ -1,5 +1,6 @@
 #include "client/eval_command.h"
 
+#include "client/flag_value.h"
 #include "core/io/npy.h"
 #include "core/mesh/competition_export.h"
 #include "core/mesh/import.h"
@@ -216,10 +217,7 @@ EvalConfig parse_eval_args(const std::vector<std::string>& args) {
   EvalConfig c;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    const auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(a + " needs a value");
-      return args[++i];
-    };
+    const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (a == "--gt") {
       c.gt_dir = value();
     } else if (a == "--pred") {

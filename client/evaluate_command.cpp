@@ -1,6 +1,7 @@
 #include "client/evaluate_command.h"
 
 #include "client/evaluate_files.h"
+#include "client/flag_value.h"
 
 #include "core/models/model.h"
 #include "core/nn/checkpoint.h"
@@ -154,10 +155,7 @@ int run_evaluate(const std::vector<std::string>& args) {
   std::vector<std::string> files;  // --character: single files instead of a config's split
   bool json_out = false;
   for (std::size_t i = 0; i < args.size(); ++i) {
-    const auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
-      return args[++i];
-    };
+    const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (args[i] == "--config") o.config_path = value();
     else if (args[i] == "--skeleton") o.skeleton_path = value();
     else if (args[i] == "--skin") o.skin_path = value();

@@ -1,6 +1,7 @@
 #include "client/job_commands.h"
 
 #include "client/artifact_commands.h"
+#include "client/flag_value.h"
 #include "client/job_watch.h"
 #include "client/service_client.h"
 #include "client/synth_command.h"
@@ -110,10 +111,7 @@ int run_train(const std::vector<std::string>& raw) {
   bool detach = false;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    const auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(a + " needs a value");
-      return args[++i];
-    };
+    const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (a == "--model") spec.set_model(value());
     else if (a == "--dataset") dataset = value();
     else if (a == "--epochs") spec.set_epochs(static_cast<std::uint32_t>(parse_uint_option(a, value(), 1'000'000)));

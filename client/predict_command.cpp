@@ -1,5 +1,6 @@
 #include "client/predict_command.h"
 
+#include "client/flag_value.h"
 #include "client/predict_output.h"
 #include "client/service_client.h"
 #include "client/synth_command.h"
@@ -39,10 +40,7 @@ PredictConfig parse(const std::vector<std::string>& args) {
   c.options.set_naming(v1::JOINT_NAMING_VRM);
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    const auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(a + " needs a value");
-      return args[++i];
-    };
+    const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (a == "-o" || a == "--out") c.glb_out = value();
     else if (a == "--npy") c.npy_out = value();
     else if (a == "--naming") {

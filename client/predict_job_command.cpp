@@ -1,6 +1,7 @@
 #include "client/predict_job_command.h"
 
 #include "client/artifact_commands.h"
+#include "client/flag_value.h"
 #include "client/job_commands.h"
 #include "client/job_watch.h"
 #include "client/predict_output.h"
@@ -89,10 +90,7 @@ int run_predict_job(const std::vector<std::string>& raw) {
   bool detach = false;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    const auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(a + " needs a value");
-      return args[++i];
-    };
+    const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (a == "-o" || a == "--out") out = value();
     else if (a == "--glb") spec.mutable_options()->set_return_glb(true);
     else if (a == "--top-k") spec.mutable_options()->set_skin_top_k(static_cast<std::uint32_t>(parse_uint_option(a, value(), 22)));

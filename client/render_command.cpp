@@ -1,5 +1,6 @@
 #include "client/render_command.h"
 
+#include "client/flag_value.h"
 #include "client/ortho_render.h"
 #include "client/synth_command.h"
 #include "core/mesh/import.h"
@@ -19,10 +20,7 @@ int run_render(const std::vector<std::string>& args) {
   bool weights = false;
   int size = 900;
   for (std::size_t i = 0; i < args.size(); ++i) {
-    const auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
-      return args[++i];
-    };
+    const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (parse_synth_option(args, &i, &options)) continue;
     if (args[i] == "--out") out = value();
     else if (args[i] == "--synth") seed = parse_uint_option("--synth", value(), ~std::uint64_t{0} / 2);

@@ -1,5 +1,6 @@
 #include "client/serve_command.h"
 
+#include "client/flag_value.h"
 #include "client/http_get.h"
 #include "client/service_client.h"
 #include "client/subprocess.h"
@@ -39,10 +40,7 @@ ServeConfig parse(const std::vector<std::string>& args) {
   ServeConfig c;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    const auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(a + " needs a value");
-      return args[++i];
-    };
+    const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (a == "--listen") c.listen = value();
     else if (a == "--metrics") c.metrics = value();
     else if (a == "--data") c.data = value();

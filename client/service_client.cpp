@@ -1,5 +1,7 @@
 #include "client/service_client.h"
 
+#include "client/flag_value.h"
+
 #include <absl/status/status.h>
 #include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/support/byte_buffer.h>
@@ -30,10 +32,7 @@ ConnectionOptions take_connection_options(std::vector<std::string>& args) {
   std::vector<std::string> rest;
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    const auto value = [&]() -> std::string {
-      if (i + 1 >= args.size()) throw std::invalid_argument(a + " needs a value");
-      return args[++i];
-    };
+    const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (a == "--server") o.server = value();
     else if (a == "--token") o.token = value();
     else if (a == "--tls-ca") o.tls_ca = value();

@@ -1,5 +1,6 @@
 #include "client/synth_command.h"
 
+#include "client/flag_value.h"
 #include "core/mesh/glb_export.h"
 #include "core/synth/competition.h"
 
@@ -63,10 +64,7 @@ double median(std::vector<double> v) {
 
 bool parse_synth_option(const std::vector<std::string>& args, std::size_t* i, synth::SynthOptions* o) {
   const std::string& flag = args[*i];
-  const auto value = [&]() -> const std::string& {
-    if (*i + 1 >= args.size()) throw std::invalid_argument(flag + " needs a value");
-    return args[++*i];
-  };
+  const auto value = [&]() -> const std::string& { return flag_value(args, *i); };
   if (flag == "--rest") {
     const std::string& v = value();
     if (v == "random") o->rest_pose = synth::RestPose::kRandom;
@@ -94,10 +92,7 @@ int run_synth(const std::vector<std::string>& args) {
   std::uint64_t first_seed = 1;
   bool deflate = false;
   for (std::size_t i = 0; i < args.size(); ++i) {
-    const auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
-      return args[++i];
-    };
+    const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (parse_synth_option(args, &i, &options)) continue;
     if (args[i] == "--count") count = static_cast<long long>(parse_uint_option("--count", value(), 10'000'000));
     else if (args[i] == "--out") out_dir = value();

@@ -22,6 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
+using testing::FakeFlags;
 using testing::read_all;
 
 // An OBJ of a small ellipsoid (`rings` changes its vertex count).
@@ -54,14 +55,6 @@ class FakeSink final : public JobSink {
   std::vector<v1::ReportJobEventsRequest> reports;
   std::vector<v1::JobArtifactHeader> headers;
   std::string uploaded;
-};
-
-class FakeFlags final : public LeaseFlags {
- public:
-  bool cancel_requested() const override { return cancel; }
-  bool lost() const override { return lost_; }
-  void mark_lost() override { lost_ = true; }
-  bool cancel = false, lost_ = false;
 };
 
 // The pool: joints from the mesh's bounding box, every vertex bound to the hips; items whose

@@ -6,6 +6,7 @@
 #include "core/models/model.h"
 #include "core/nn/checkpoint.h"
 #include "tests/models/tiny_model.h"
+#include "worker/job_observer.h"
 
 #include <nlohmann/json.hpp>
 
@@ -17,6 +18,15 @@
 #include <string>
 
 namespace autorig::worker::testing {
+
+// Lease flags a test sets by hand: cancel requested, lease lost.
+class FakeFlags final : public LeaseFlags {
+ public:
+  bool cancel_requested() const override { return cancel; }
+  bool lost() const override { return lost_; }
+  void mark_lost() override { lost_ = true; }
+  bool cancel = false, lost_ = false;
+};
 
 // A file's bytes ("" when it cannot be read).
 inline std::string read_all(const std::filesystem::path& path) {

@@ -28,6 +28,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
+using testing::FakeFlags;
 using testing::read_all;
 
 class TempDir {
@@ -444,14 +445,6 @@ class FakeSink final : public JobSink {
   std::vector<v1::ReportJobEventsRequest> reports;
   std::vector<v1::JobArtifactHeader> headers;
   std::vector<std::string> paths;
-};
-
-class FakeFlags final : public LeaseFlags {
- public:
-  bool cancel_requested() const override { return cancel; }
-  bool lost() const override { return lost_; }
-  void mark_lost() override { lost_ = true; }
-  bool cancel = false, lost_ = false;
 };
 
 TEST(JobObserver, StepsAndEpochsBecomeMetricsEventsAndProgress) {
