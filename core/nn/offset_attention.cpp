@@ -46,38 +46,22 @@ void for_lanes(ThreadPool* pool, int lanes, Fn&& fn) {
   }
 }
 
-// Softmax of each column of e (in place) with the sum of the columns added to `colsum`.
-template <class T, class E, class S>
-void softmax_columns_accumulate(E&& e, Index c0, Index c1, S&& colsum) {
-  for (Index i = c0; i < c1; ++i) {
-    auto col = e.col(i);
-    const T m = col.maxCoeff();
-    col = (col.array() - m).exp();
-    col /= col.sum();
-    colsum += col;
-  }
-}
-
-// Softmax of each row of e (w queries × N keys, in place), with the sums of its columns
-// (over these queries) added to `colsum`.  e is column-major, so every pass runs down
-// whole columns: vectorized across the queries.  row_max, row_sum: w values of scratch.
-template <class T, class E, class S>
-void softmax_rows_accumulate(E&& e, S&& colsum, Vec<T>& row_max, Vec<T>& row_sum) {
+// Softmax numerators of each row of e (w queries × N keys, in place): e = exp(e − row max),
+// and inv_sum = 1 / Σ_j e (w values).  The division by the row sums is left to the callers,
+// who fold diag(inv_sum) into an operand w times smaller than e.  e is column-major, so both
+// passes run down whole columns, vectorized across the queries.  row_max: w values of scratch.
+template <class T, class E>
+void softmax_numerators(E&& e, Vec<T>& row_max, Vec<T>& inv_sum) {
   const Index n = e.cols();
   row_max = e.col(0);
   for (Index j = 1; j < n; ++j) row_max = row_max.cwiseMax(e.col(j));
-  row_sum.setZero(e.rows());
+  inv_sum.setZero(e.rows());
   for (Index j = 0; j < n; ++j) {
     auto col = e.col(j);
     col = (col - row_max).array().exp().matrix();
-    row_sum += col;
+    inv_sum += col;
   }
-  row_sum = row_sum.cwiseInverse();
-  for (Index j = 0; j < n; ++j) {
-    auto col = e.col(j);
-    col = col.cwiseProduct(row_sum);
-    colsum(j) += col.sum();
-  }
+  inv_sum = inv_sum.cwiseInverse();
 }
 
 // fn(first column, width) over parts of x's columns, on the pool (elementwise passes).
@@ -90,26 +74,12 @@ void for_columns(ThreadPool* pool, const Mat<T>& x, Fn&& fn) {
 }  // namespace
 
 template <class T>
-void OffsetAttention<T>::store_maps() {
-  const Mat<T>& q = q_conv_.output();
-  const Mat<T>& k = k_conv_.output();
-  attn_.resize(static_cast<std::size_t>(batch_));
-  ThreadPool* pool = store_->pool();
-  const int lanes = column_lanes(n_);
-  partial_.resize(n_, lanes);
-  for (Index b = 0; b < batch_; ++b) {
-    // Stored transposed, Aᵀ (key j × query i): the softmax over keys is a sweep down each
-    // column, and the sums over queries (s_j) a sum of columns.
-    Mat<T>& at = attn_[static_cast<std::size_t>(b)];
-    matmul(pool, Op::kT, k.middleCols(b * n_, n_), Op::kN, q.middleCols(b * n_, n_), at);  // energyᵀ
-    for_lanes(pool, lanes, [&](int t) {
-      const auto [c0, c1] = lane_columns(t, lanes, n_);
-      partial_.col(t).setZero();
-      softmax_columns_accumulate<T>(at, c0, c1, partial_.col(t));
-    });
-    colsum_.col(b) = partial_.rowwise().sum().array() + T(kColumnEps);
+void OffsetAttention<T>::size_lanes(int lanes) {
+  lanes_.resize(static_cast<std::size_t>(lanes));
+  for (Lane& l : lanes_) {
+    l.block.resize(kQueryBlock, n_);
+    l.scaled.resize(v_conv_.output().rows(), kQueryBlock);
   }
-  maps_stored_ = true;
 }
 
 template <class T>
@@ -120,25 +90,23 @@ void OffsetAttention<T>::stream_sample(Index b) {
   const Index blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
   ThreadPool* pool = store_->pool();
   const int lanes = static_cast<int>(std::min(blocks, kMaxLanes));
-  lane_energy_.resize(static_cast<std::size_t>(lanes));
-  lane_xr_.resize(static_cast<std::size_t>(lanes));
+  size_lanes(lanes);
   partial_.resize(n_, lanes);
-  lane_stats_.resize(static_cast<std::size_t>(2 * lanes));
   for_lanes(pool, lanes, [&](int t) {
-    Mat<T>& e = lane_energy_[static_cast<std::size_t>(t)];  // block × N: queries × keys
-    Mat<T>& xr = lane_xr_[static_cast<std::size_t>(t)];     // C × N
-    e.resize(kQueryBlock, n_);
-    xr.resize(v.rows(), n_);
-    partial_.col(t).setZero();
+    Lane& l = lanes_[static_cast<std::size_t>(t)];
+    auto colsum = partial_.col(t);
+    colsum.setZero();
     const Index first_block = blocks * t / lanes;
     for (Index blk = first_block; blk < blocks * (t + 1) / lanes; ++blk) {
       const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
-      auto eq = e.topRows(w);
-      matmul(nullptr, Op::kT, q.middleCols(i0, w), Op::kN, k, eq);  // energy of these queries
-      softmax_rows_accumulate<T>(eq, partial_.col(t), lane_stats_[static_cast<std::size_t>(2 * t)],
-                                 lane_stats_[static_cast<std::size_t>(2 * t + 1)]);
+      auto e = l.block.topRows(w);                                   // w × N: queries × keys
+      matmul(nullptr, Op::kT, q.middleCols(i0, w), Op::kN, k, e);  // energy of these queries
+      softmax_numerators<T>(e, l.row_max, l.inv_sum);                // A_I = diag(inv_sum) · e
+      auto vs = l.scaled.leftCols(w);
+      vs.noalias() = v.middleCols(i0, w) * l.inv_sum.asDiagonal();  // C × w
       const T beta = blk == first_block ? T(0) : T(1);
-      matmul(nullptr, Op::kN, v.middleCols(i0, w), Op::kN, eq, xr, T(1), beta);  // += v_I · A_I
+      matmul(nullptr, Op::kN, vs, Op::kN, e, l.xr, T(1), beta);  // += v_I · A_I  (C × N)
+      colsum.noalias() += e.transpose() * l.inv_sum;                    // += Σ_{i∈I} A(i,j)
     }
   });
   auto s = colsum_.col(b);
@@ -149,10 +117,78 @@ void OffsetAttention<T>::stream_sample(Index b) {
   for_lanes(pool, out_lanes, [&](int t) {
     const auto [c0, c1] = lane_columns(t, out_lanes, n_);
     auto xr = xr_.middleCols(b * n_ + c0, c1 - c0);
-    xr = lane_xr_[0].middleCols(c0, c1 - c0);
-    for (int l = 1; l < lanes; ++l) xr += lane_xr_[static_cast<std::size_t>(l)].middleCols(c0, c1 - c0);
+    xr = lanes_[0].xr.middleCols(c0, c1 - c0);
+    for (int l = 1; l < lanes; ++l) xr += lanes_[static_cast<std::size_t>(l)].xr.middleCols(c0, c1 - c0);
     xr.array().rowwise() /= s.segment(c0, c1 - c0).transpose().array();  // · diag(1/s) = v · Â
     diff_.middleCols(b * n_ + c0, c1 - c0) = h_.middleCols(b * n_ + c0, c1 - c0) - xr;
+  });
+}
+
+template <class T>
+void OffsetAttention<T>::backward_sample(Index b, const Mat<T>& dd) {
+  const auto q = q_conv_.output().middleCols(b * n_, n_);  // C/4 × N
+  const auto k = k_conv_.output().middleCols(b * n_, n_);  // C/4 × N
+  const auto v = v_conv_.output().middleCols(b * n_, n_);  // C × N
+  const auto dd_b = dd.middleCols(b * n_, n_);             // d(h − x_r) = −d x_r
+  const auto s = colsum_.col(b);
+  ThreadPool* pool = store_->pool();
+  // g = d x_r.  Through x_r = v · A · diag(1/s), with s_j = ε + Σ_i A(i,j):
+  //   G = g · diag(1/s)  (C × N),   t_j = G(:,j) · x_r(:,j),
+  //   dv = G · Aᵀ,   dA(i,j) = (vᵀ · G)(i,j) − t_j.
+  scaled_.resize(v.rows(), n_);
+  t_.resize(n_);
+  const int out_lanes = column_lanes(n_);
+  for_lanes(pool, out_lanes, [&](int t) {
+    const auto [c0, c1] = lane_columns(t, out_lanes, n_);
+    auto g = scaled_.middleCols(c0, c1 - c0);
+    g = -(dd_b.middleCols(c0, c1 - c0).array().rowwise() / s.segment(c0, c1 - c0).transpose().array());
+    for (Index j = c0; j < c1; ++j) t_(j) = scaled_.col(j).dot(xr_.col(b * n_ + j));
+  });
+  // Every block of queries I rebuilds A_I from q and k (a depth-C/4 product) instead of
+  // keeping B maps of N × N from the forward pass; then, with A_I = diag(1/Σ) · e:
+  //   dv_I = (G · eᵀ) · diag(1/Σ);   dA_I = v_Iᵀ · G − tᵀ;
+  //   dE(i,j) = A(i,j)·(dA(i,j) − ρ_i),  ρ_i = Σ_j A(i,j)·dA(i,j)  (the softmax of row i);
+  //   dq_I = k · dE_Iᵀ;   dk += q_I · dE_I  (per lane, summed in lane order).
+  const Index blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
+  const int lanes = static_cast<int>(std::min(blocks, kMaxLanes));
+  size_lanes(lanes);
+  for_lanes(pool, lanes, [&](int t) {
+    Lane& l = lanes_[static_cast<std::size_t>(t)];
+    l.grad.resize(kQueryBlock, n_);
+    const Index first_block = blocks * t / lanes;
+    for (Index blk = first_block; blk < blocks * (t + 1) / lanes; ++blk) {
+      const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
+      auto e = l.block.topRows(w);  // w × N
+      matmul(nullptr, Op::kT, q.middleCols(i0, w), Op::kN, k, e);
+      softmax_numerators<T>(e, l.row_max, l.inv_sum);
+      auto dv = dv_.middleCols(b * n_ + i0, w);
+      matmul(nullptr, Op::kN, scaled_, Op::kT, e, dv);  // C × w
+      dv.array().rowwise() *= l.inv_sum.transpose().array();
+      auto d = l.grad.topRows(w);                                                   // w × N
+      matmul(nullptr, Op::kT, v.middleCols(i0, w), Op::kN, scaled_, d);  // vᵀ_I · G
+      Vec<T>& rho = l.row_max;  // the row maxima are spent
+      rho.setZero(w);
+      for (Index j = 0; j < n_; ++j) {
+        auto dj = d.col(j);
+        dj.array() -= t_(j);  // dA
+        rho += dj.cwiseProduct(e.col(j));
+      }
+      rho = rho.cwiseProduct(l.inv_sum);
+      for (Index j = 0; j < n_; ++j) {
+        auto dj = d.col(j);
+        dj = (dj - rho).cwiseProduct(e.col(j)).cwiseProduct(l.inv_sum);  // dE
+      }
+      auto dq = dq_.middleCols(b * n_ + i0, w);
+      matmul(nullptr, Op::kN, k, Op::kT, d, dq);  // C/4 × w
+      const T beta = blk == first_block ? T(0) : T(1);
+      matmul(nullptr, Op::kN, q.middleCols(i0, w), Op::kN, d, l.dk, T(1), beta);  // C/4 × N
+    }
+  });
+  for_lanes(pool, out_lanes, [&](int t) {
+    const auto [c0, c1] = lane_columns(t, out_lanes, n_);
+    auto dk = dk_.middleCols(b * n_ + c0, c1 - c0);
+    dk = lanes_[0].dk.middleCols(c0, c1 - c0);
+    for (int l = 1; l < lanes; ++l) dk += lanes_[static_cast<std::size_t>(l)].dk.middleCols(c0, c1 - c0);
   });
 }
 
@@ -171,27 +207,11 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
   });
   q_conv_.forward(h_);
   k_conv_.forward(h_);
-  const Mat<T>& v = v_conv_.forward(h_);
+  v_conv_.forward(h_);
   colsum_.resize(n_, batch);
   xr_.resize(h_.rows(), h_.cols());
   diff_.resize(h_.rows(), h_.cols());
-  if (mode == Mode::kInfer) {
-    // No N × N map is kept: a backward after this (frozen-BN training, tests) rebuilds them.
-    maps_stored_ = false;
-    for (Index b = 0; b < batch; ++b) stream_sample(b);
-  } else {
-    store_maps();
-    for (Index b = 0; b < batch; ++b) {
-      auto xr = xr_.middleCols(b * n_, n_);
-      matmul(store_->pool(), Op::kN, v.middleCols(b * n_, n_), Op::kT, attn_[static_cast<std::size_t>(b)], xr);  // v · A
-      xr.array().rowwise() /= colsum_.col(b).transpose().array();  // · diag(1/s) = v · Â
-    }
-  }
-  if (mode != Mode::kInfer) {  // inference: written by stream_sample
-    for_columns(pool, h_, [&](Index c0, Index w) {
-      diff_.middleCols(c0, w) = h_.middleCols(c0, w) - xr_.middleCols(c0, w);
-    });
-  }
+  for (Index b = 0; b < batch; ++b) stream_sample(b);
   const Mat<T>& r = trans_.forward(diff_, mode);
   y_.resize(h_.rows(), h_.cols());
   for_columns(pool, h_, [&](Index c0, Index w) {
@@ -202,7 +222,6 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
 
 template <class T>
 const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
-  if (!maps_stored_) store_maps();
   ThreadPool* pool = store_->pool();
   const Mat<T>& dd = trans_.backward(dy);  // d(h − x_r)
   dh_.resize(dy.rows(), dy.cols());
@@ -215,41 +234,7 @@ const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
   dq_.resize(q.rows(), q.cols());
   dk_.resize(k.rows(), k.cols());
   dv_.resize(v.rows(), v.cols());
-  const int lanes = column_lanes(n_);
-  partial_.resize(n_, lanes);
-  for (Index b = 0; b < batch_; ++b) {
-    const Mat<T>& at = attn_[static_cast<std::size_t>(b)];  // Aᵀ
-    const auto s = colsum_.col(b);
-    const auto dd_b = dd.middleCols(b * n_, n_);  // d x_r = −dd
-    // dv = dx_r · Âᵀ = (dx_r · diag(1/s)) · Aᵀ
-    scaled_ = dd_b.array().rowwise() / s.transpose().array();
-    auto dv = dv_.middleCols(b * n_, n_);
-    matmul(pool, Op::kN, scaled_, Op::kN, at, dv, T(-1));
-    matmul(pool, Op::kT, dd_b, Op::kN, v.middleCols(b * n_, n_), d_attn_, T(-1));  // dÂᵀ = dx_rᵀ · v
-    // Through the renormalization, Â(i,j) = A(i,j) / s_j (row j of the transposes):
-    //   dA(i,j) = (dÂ(i,j) − dot_j) / s_j,   dot_j = Σ_k dÂ(k,j)·A(k,j) / s_j,
-    // then through the softmax of column i:  dE(j,i) = A(j,i)·(dA(j,i) − Σ_j' dA(j',i)·A(j',i)).
-    for_lanes(pool, lanes, [&](int t) {
-      const auto [c0, c1] = lane_columns(t, lanes, n_);
-      auto part = partial_.col(t);
-      part.setZero();
-      for (Index i = c0; i < c1; ++i) part += d_attn_.col(i).cwiseProduct(at.col(i));
-    });
-    dot_ = partial_.rowwise().sum().cwiseQuotient(s);
-    for_lanes(pool, lanes, [&](int t) {  // columns are independent here
-      const auto [c0, c1] = lane_columns(t, lanes, n_);
-      for (Index i = c0; i < c1; ++i) {
-        auto g = d_attn_.col(i);
-        g = (g - dot_).cwiseQuotient(s);
-        const T inner = g.dot(at.col(i));
-        g = at.col(i).cwiseProduct((g.array() - inner).matrix());
-      }
-    });
-    auto dq = dq_.middleCols(b * n_, n_);
-    auto dk = dk_.middleCols(b * n_, n_);
-    matmul(pool, Op::kN, k.middleCols(b * n_, n_), Op::kN, d_attn_, dq);  // dq = k · dEᵀ
-    matmul(pool, Op::kN, q.middleCols(b * n_, n_), Op::kT, d_attn_, dk);  // dk = q · dE
-  }
+  for (Index b = 0; b < batch_; ++b) backward_sample(b, dd);
   const std::pair<Dense<T>*, const Mat<T>*> convs[] = {{&q_conv_, &dq_}, {&k_conv_, &dk_},
                                                        {&v_conv_, &dv_}};
   for (const auto& [conv, dout] : convs) {

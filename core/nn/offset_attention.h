@@ -8,13 +8,13 @@
 // Batched input x: C × (B·N), xyz: 3 × (B·N); attention runs per sample, the convs and BN
 // over all B·N columns.
 //
-// Â is never formed: x_r = (v · A) · diag(1/s), so the N × N map gets one softmax sweep per
-// sample (column by column, in cache, the column sums s accumulated on the way) instead of
-// three more passes over N² values; the sweeps are split over the pool by columns.
-// Inference keeps no map at all: blocks of kQueryBlock queries at a time, energy, softmax and
-// x_r += v_I · A_I while the block is in cache, split over the pool by blocks.  A block is
-// kept query-major (queries × keys), so the softmax over keys runs down columns, vectorized
-// across the queries, and v_I · A_I reads A_I in place.
+// Neither Â nor A is ever kept whole: x_r = (v · A) · diag(1/s), computed by blocks of
+// kQueryBlock queries (energy, softmax numerators, x_r += v_I · A_I while the block is in
+// cache), the blocks split over the pool in lanes fixed by the sizes.  The backward pass
+// rebuilds each block's A_I from q and k the same way (a depth-C/4 product) instead of keeping
+// B maps of N × N floats between the passes (256 MiB for pct-baseline at batch 16).  A block is
+// query-major (queries × keys), so the softmax over keys runs down columns, vectorized across
+// the queries, and the products read it in place.
 #pragma once
 
 #include "core/nn/conv_bn_act.h"
@@ -29,7 +29,7 @@ template <class T>
 class OffsetAttention {
  public:
   static constexpr double kColumnEps = 1e-9;
-  static constexpr Index kQueryBlock = 128;  // inference: queries per streamed block
+  static constexpr Index kQueryBlock = 128;  // queries per block
 
   OffsetAttention(ParamStore<T>& store, const std::string& name, Index channels);
 
@@ -40,26 +40,33 @@ class OffsetAttention {
   const Mat<T>& attention_output() const { return xr_; }
 
  private:
-  void store_maps();            // attn_ and colsum_ of every sample from q and k
-  void stream_sample(Index b);  // inference: xr_ of sample b without a map
+  void size_lanes(int lanes);
+  void stream_sample(Index b);                      // xr_, colsum_, diff_ of sample b
+  void backward_sample(Index b, const Mat<T>& dd);  // dq_, dk_, dv_ of sample b; dd = d(h − x_r)
+
+  // Scratch of one lane of blocks (one thread at a time).
+  struct Lane {
+    Mat<T> block;            // kQueryBlock × N: energies, then softmax numerators e
+    Mat<T> grad;             // kQueryBlock × N: backward, dA then dE
+    Mat<T> xr;               // C × N: Σ v_I · A_I
+    Mat<T> dk;               // C/4 × N: Σ q_I · dE_I
+    Mat<T> scaled;           // C × kQueryBlock: v_I · diag(1/Σ)
+    Vec<T> row_max, inv_sum;  // w
+  };
 
   ParamStore<T>* store_;
   Dense<T> xyz_proj_, q_conv_, k_conv_, v_conv_;
   ConvBnAct<T> trans_;  // ReLU(BN(trans_conv(·))): "trans_conv" and "after_norm"
   Index batch_ = 0, n_ = 0;
   Mat<T> h_;                  // C × (B·N)
-  std::vector<Mat<T>> attn_;  // B of N × N: Aᵀ (row: key j, column: query i), before the renormalization
   Mat<T> colsum_;             // N × B: 1e-9 + Σᵢ A(i,j)
-  bool maps_stored_ = false;  // attn_ / colsum_ belong to the last forward
-  Mat<T> partial_;            // N × lanes: per-lane partial sums over columns
-  std::vector<Mat<T>> lane_energy_, lane_xr_;  // inference, per lane: kQueryBlock × N, C × N
-  std::vector<Vec<T>> lane_stats_;             // inference, 2 per lane: row max, row 1/sum
+  Mat<T> partial_;            // N × lanes: per-lane partial sums over queries
+  std::vector<Lane> lanes_;
   Mat<T> xr_, diff_, y_;      // C × (B·N)
   // backward scratch
   Mat<T> dh_, dq_, dk_, dv_;
-  Mat<T> d_attn_;             // N × N
-  Mat<T> scaled_;             // C × N: a gradient with column j divided by s_j
-  Vec<T> dot_;                // N
+  Mat<T> scaled_;             // C × N: d x_r · diag(1/s) of one sample
+  Vec<T> t_;                  // N: column j of scaled_ · column j of x_r
 };
 
 }  // namespace autorig::nn

@@ -154,9 +154,34 @@ TEST_P(Modes, OffsetAttentionOnAPoolEqualsOneThread) {
   EXPECT_GT(grads[0].cwiseAbs().maxCoeff(), 0);
 }
 
-// Inference streams blocks of 128 queries without a map; 300 points make two full blocks and
-// a partial one.  It must compute the x_r of the stored-map path, on one thread and on two.
-TEST(OffsetAttentionInference, StreamedBlocksEqualTheStoredMaps) {
+// x_r = v · Â written out whole, from the layer's own parameters: the reference for the
+// streamed blocks.  x: C × (B·N), xyz: 3 × (B·N) → C × (B·N).
+M dense_attention_output(const ParamStore<double>& store, const M& x, const M& xyz, Index batch) {
+  auto param = [&](const std::string& name) -> M {
+    const TensorSpec* t = store.find_param("sa." + name);
+    return Eigen::Map<const M>(store.values() + t->offset, t->rows, t->cols);
+  };
+  const M h = x + param("xyz_proj.weight") * xyz;
+  const M q = param("q_conv.weight") * h, k = param("k_conv.weight") * h;
+  const M v = (param("v_conv.weight") * h).colwise() + param("v_conv.bias").col(0);
+  const Index n = x.cols() / batch;
+  M xr(x.rows(), x.cols());
+  for (Index b = 0; b < batch; ++b) {
+    M a = q.middleCols(b * n, n).transpose() * k.middleCols(b * n, n);  // N × N, row i: query i
+    for (Index i = 0; i < n; ++i) {
+      a.row(i) = (a.row(i).array() - a.row(i).maxCoeff()).exp();
+      a.row(i) /= a.row(i).sum();
+    }
+    const Eigen::VectorXd s = a.colwise().sum().transpose().array() + 1e-9;
+    xr.middleCols(b * n, n) = v.middleCols(b * n, n) * a * s.cwiseInverse().asDiagonal();
+  }
+  return xr;
+}
+
+// The attention runs in blocks of 128 queries without an N × N map; 300 points make two full
+// blocks and a partial one.  Both modes must compute the dense formula, on one thread and on
+// two, and the pool must not change a bit.
+TEST(OffsetAttentionBlocks, MatchTheDenseFormula) {
   ThreadPool pool(2);
   const M x = random_matrix(8, 2 * 300, 12);
   const M xyz = random_matrix(3, 2 * 300, 13);
@@ -166,14 +191,28 @@ TEST(OffsetAttentionInference, StreamedBlocksEqualTheStoredMaps) {
     OffsetAttention<double> sa(store, "sa", 8);
     store.finalize(11);
     store.set_pool(p);
-    sa.forward(x, xyz, 2, Mode::kTrain);
-    const M stored = sa.attention_output();
-    sa.forward(x, xyz, 2, Mode::kInfer);
-    EXPECT_LT((sa.attention_output() - stored).cwiseAbs().maxCoeff(), 1e-12) << (p ? "pool" : "one thread");
-    EXPECT_GT(stored.cwiseAbs().maxCoeff(), 0);
+    const M expected = dense_attention_output(store, x, xyz, 2);
+    ASSERT_GT(expected.cwiseAbs().maxCoeff(), 0);
+    for (Mode mode : {Mode::kTrain, Mode::kInfer}) {
+      sa.forward(x, xyz, 2, mode);
+      EXPECT_LT((sa.attention_output() - expected).cwiseAbs().maxCoeff(), 1e-12)
+          << (p ? "pool" : "one thread");
+    }
     if (p == nullptr) one_thread = sa.attention_output();
     else EXPECT_EQ(sa.attention_output(), one_thread);  // bit for bit on the pool
   }
+}
+
+// 140 points make a full block of queries and a partial one, for the backward pass's rebuilt
+// blocks and its lanes (the 6-point check above has a single block).
+TEST(OffsetAttentionBlocks, GradientsAcrossBlocks) {
+  ParamStore<double> store;
+  OffsetAttention<double> sa(store, "sa", 4);
+  store.finalize(11);
+  M x = random_matrix(4, 140, 12);
+  const M xyz = random_matrix(3, 140, 13);
+  check_layer(store, x, [&]() -> const M& { return sa.forward(x, xyz, 1, Mode::kTrain); },
+              [&](const M& r) { return &sa.backward(r); }, "offset_attention 140 points");
 }
 
 TEST_P(Modes, SampleAndGroupThenLocalOp) {
