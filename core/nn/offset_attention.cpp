@@ -1,6 +1,7 @@
 #include "core/nn/offset_attention.h"
 
 #include "core/nn/activation.h"
+#include "core/nn/exp_shifted.h"
 #include "core/nn/gemm.h"
 #include "core/nn/thread_pool.h"
 
@@ -25,24 +26,23 @@ OffsetAttention<T>::OffsetAttention(ParamStore<T>& store, const std::string& nam
 
 namespace {
 
-// The sums over columns are split into lanes fixed by the sizes alone, each with its own
-// partial sum, added in lane order: the result is the same for any number of threads.
+// At most this many lanes of query blocks per sample; a sample gets kLaneTarget / batch of
+// them (at least 1), so a single sample still keeps two threads busy while a batch runs one
+// lane per sample, with no partial accumulators to add up.  The lanes depend on the sizes
+// alone, so no result depends on the number of threads.
 constexpr Index kMaxLanes = 8;
 
-// Columns [c0, c1) of lane t of `lanes` over n columns.
-std::pair<Index, Index> lane_columns(int t, int lanes, Index n) {
-  return {n * t / lanes, n * (t + 1) / lanes};
-}
+template <class T>
+using RowVec = Eigen::Matrix<T, 1, Eigen::Dynamic>;
+constexpr Index kLaneTarget = 2;
 
-int column_lanes(Index n) { return static_cast<int>(std::clamp<Index>(n / 64, 1, kMaxLanes)); }
-
-// fn(lane) for every lane, on the pool when there is one.
+// fn(task) for every task, on the pool when there is one.
 template <class Fn>
-void for_lanes(ThreadPool* pool, int lanes, Fn&& fn) {
+void for_tasks(ThreadPool* pool, int tasks, Fn&& fn) {
   if (pool == nullptr) {
-    for (int t = 0; t < lanes; ++t) fn(t);
+    for (int t = 0; t < tasks; ++t) fn(t);
   } else {
-    pool->run(lanes, fn);
+    pool->run(tasks, fn);
   }
 }
 
@@ -56,140 +56,164 @@ void softmax_numerators(E&& e, Vec<T>& row_max, Vec<T>& inv_sum) {
   row_max = e.col(0);
   for (Index j = 1; j < n; ++j) row_max = row_max.cwiseMax(e.col(j));
   inv_sum.setZero(e.rows());
-  for (Index j = 0; j < n; ++j) {
-    auto col = e.col(j);
-    col = (col - row_max).array().exp().matrix();
-    inv_sum += col;
-  }
+  for (Index j = 0; j < n; ++j) exp_shifted_accumulate(&e(0, j), row_max.data(), inv_sum.data(), e.rows());
   inv_sum = inv_sum.cwiseInverse();
 }
 
-// fn(first column, width) over parts of x's columns, on the pool (elementwise passes).
+// fn(first column, width) over parts of `cols` columns of `rows` values, on the pool
+// (elementwise passes).
+template <class Fn>
+void for_columns(ThreadPool* pool, Index cols, Index rows, Fn&& fn) {
+  for_ranges(pool, cols, rows, [&](std::int64_t c0, std::int64_t c1) { fn(Index(c0), Index(c1 - c0)); });
+}
+
 template <class T, class Fn>
 void for_columns(ThreadPool* pool, const Mat<T>& x, Fn&& fn) {
-  for_ranges(pool, x.cols(), x.rows(),
-             [&](std::int64_t c0, std::int64_t c1) { fn(Index(c0), Index(c1 - c0)); });
+  for_columns(pool, x.cols(), x.rows(), fn);
 }
 
 }  // namespace
 
 template <class T>
-void OffsetAttention<T>::size_lanes(int lanes) {
-  lanes_.resize(static_cast<std::size_t>(lanes));
-  for (Lane& l : lanes_) {
-    l.block.resize(kQueryBlock, n_);
-    l.scaled.resize(v_conv_.output().rows(), kQueryBlock);
-  }
+int OffsetAttention<T>::lanes_per_sample() const {
+  const Index blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
+  return static_cast<int>(std::clamp<Index>(kLaneTarget / batch_, 1, std::min(blocks, kMaxLanes)));
 }
 
 template <class T>
-void OffsetAttention<T>::stream_sample(Index b) {
-  const auto q = q_conv_.output().middleCols(b * n_, n_);  // C/4 × N
-  const auto k = k_conv_.output().middleCols(b * n_, n_);  // C/4 × N
-  const auto v = v_conv_.output().middleCols(b * n_, n_);  // C × N
-  const Index blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
+template <class Fn>
+void OffsetAttention<T>::for_units(int units, Fn&& fn) {
   ThreadPool* pool = store_->pool();
-  const int lanes = static_cast<int>(std::min(blocks, kMaxLanes));
-  size_lanes(lanes);
-  partial_.resize(n_, lanes);
-  for_lanes(pool, lanes, [&](int t) {
-    Lane& l = lanes_[static_cast<std::size_t>(t)];
-    auto colsum = partial_.col(t);
+  const int threads = pool == nullptr ? 1 : std::min(pool->threads(), units);
+  if (scratch_.size() < static_cast<std::size_t>(threads)) scratch_.resize(static_cast<std::size_t>(threads));
+  for_tasks(pool, threads, [&](int t) {
+    Scratch& sc = scratch_[static_cast<std::size_t>(t)];
+    for (int u = t; u < units; u += threads) fn(u, sc);
+  });
+}
+
+template <class T>
+void OffsetAttention<T>::attend() {
+  const Mat<T>& q = q_conv_.output();  // C/4 × (B·N)
+  const Mat<T>& k = k_conv_.output();  // C/4 × (B·N)
+  const Mat<T>& v = v_conv_.output();  // C × (B·N)
+  const Index c = v.rows(), blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
+  const int lanes = lanes_per_sample(), units = static_cast<int>(batch_) * lanes;
+  partial_.resize(n_, units);
+  lane_acc_.resize(lanes > 1 ? static_cast<std::size_t>(units) : 0);
+  for (Mat<T>& acc : lane_acc_) acc.resize(c, n_);
+  for_units(units, [&](int u, Scratch& sc) {
+    const Index b = u / lanes, lane = u % lanes;
+    const auto qb = q.middleCols(b * n_, n_), kb = k.middleCols(b * n_, n_), vb = v.middleCols(b * n_, n_);
+    Eigen::Ref<Mat<T>> out = lanes > 1 ? Eigen::Ref<Mat<T>>(lane_acc_[static_cast<std::size_t>(u)])
+                                       : Eigen::Ref<Mat<T>>(xr_.middleCols(b * n_, n_));  // C × N
+    auto colsum = partial_.col(u);
     colsum.setZero();
-    const Index first_block = blocks * t / lanes;
-    for (Index blk = first_block; blk < blocks * (t + 1) / lanes; ++blk) {
+    sc.block.resize(kQueryBlock, n_);
+    sc.scaled.resize(c, kQueryBlock);
+    const Index first_block = blocks * lane / lanes;
+    for (Index blk = first_block; blk < blocks * (lane + 1) / lanes; ++blk) {
       const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
-      auto e = l.block.topRows(w);                                   // w × N: queries × keys
-      matmul(nullptr, Op::kT, q.middleCols(i0, w), Op::kN, k, e);  // energy of these queries
-      softmax_numerators<T>(e, l.row_max, l.inv_sum);                // A_I = diag(inv_sum) · e
-      auto vs = l.scaled.leftCols(w);
-      vs.noalias() = v.middleCols(i0, w) * l.inv_sum.asDiagonal();  // C × w
+      auto e = sc.block.topRows(w);                                   // w × N: queries × keys
+      matmul(nullptr, Op::kT, qb.middleCols(i0, w), Op::kN, kb, e);  // energy of these queries
+      softmax_numerators<T>(e, sc.row_max, sc.inv_sum);               // A_I = diag(inv_sum) · e
+      auto vs = sc.scaled.leftCols(w);
+      vs.noalias() = vb.middleCols(i0, w) * sc.inv_sum.asDiagonal();  // C × w
       const T beta = blk == first_block ? T(0) : T(1);
-      matmul(nullptr, Op::kN, vs, Op::kN, e, l.xr, T(1), beta);  // += v_I · A_I  (C × N)
-      colsum.noalias() += e.transpose() * l.inv_sum;                    // += Σ_{i∈I} A(i,j)
+      matmul(nullptr, Op::kN, vs, Op::kN, e, out, T(1), beta);  // += v_I · A_I  (C × N)
+      colsum.noalias() += e.transpose() * sc.inv_sum;           // += Σ_{i∈I} A(i,j)
     }
   });
-  auto s = colsum_.col(b);
-  s = partial_.rowwise().sum().array() + T(kColumnEps);
-  // x_r = (Σ lanes) · diag(1/s), and h − x_r, by column ranges (each column the same
-  // sums in the same order on any pool).
-  const int out_lanes = column_lanes(n_);
-  for_lanes(pool, out_lanes, [&](int t) {
-    const auto [c0, c1] = lane_columns(t, out_lanes, n_);
-    auto xr = xr_.middleCols(b * n_ + c0, c1 - c0);
-    xr = lanes_[0].xr.middleCols(c0, c1 - c0);
-    for (int l = 1; l < lanes; ++l) xr += lanes_[static_cast<std::size_t>(l)].xr.middleCols(c0, c1 - c0);
-    xr.array().rowwise() /= s.segment(c0, c1 - c0).transpose().array();  // · diag(1/s) = v · Â
-    diff_.middleCols(b * n_ + c0, c1 - c0) = h_.middleCols(b * n_ + c0, c1 - c0) - xr;
+  ThreadPool* pool = store_->pool();
+  for (Index b = 0; b < batch_; ++b)
+    colsum_.col(b) = partial_.middleCols(b * lanes, lanes).rowwise().sum().array() + T(kColumnEps);
+  if (lanes > 1) {  // x_r = Σ lanes, in lane order
+    for (Index b = 0; b < batch_; ++b)
+      for_columns(pool, n_, c, [&](Index c0, Index w) {
+        auto xr = xr_.middleCols(b * n_ + c0, w);
+        xr = lane_acc_[static_cast<std::size_t>(b * lanes)].middleCols(c0, w);
+        for (int l = 1; l < lanes; ++l) xr += lane_acc_[static_cast<std::size_t>(b * lanes + l)].middleCols(c0, w);
+      });
+  }
+  // x_r = (v · A) · diag(1/s) = v · Â, and h − x_r.  colsum_ (N × B) is s of column b·N + j.
+  for_columns(pool, xr_, [&](Index c0, Index w) {
+    auto xr = xr_.middleCols(c0, w);
+    xr.array().rowwise() /= Eigen::Map<const RowVec<T>>(colsum_.data() + c0, w).array();
+    diff_.middleCols(c0, w) = h_.middleCols(c0, w) - xr;
   });
 }
 
 template <class T>
-void OffsetAttention<T>::backward_sample(Index b, const Mat<T>& dd) {
-  const auto q = q_conv_.output().middleCols(b * n_, n_);  // C/4 × N
-  const auto k = k_conv_.output().middleCols(b * n_, n_);  // C/4 × N
-  const auto v = v_conv_.output().middleCols(b * n_, n_);  // C × N
-  const auto dd_b = dd.middleCols(b * n_, n_);             // d(h − x_r) = −d x_r
-  const auto s = colsum_.col(b);
+void OffsetAttention<T>::attend_backward(const Mat<T>& dd) {
+  const Mat<T>& q = q_conv_.output();  // C/4 × (B·N)
+  const Mat<T>& k = k_conv_.output();  // C/4 × (B·N)
+  const Mat<T>& v = v_conv_.output();  // C × (B·N)
+  const Index c = v.rows(), blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
   ThreadPool* pool = store_->pool();
-  // g = d x_r.  Through x_r = v · A · diag(1/s), with s_j = ε + Σ_i A(i,j):
+  // g = d x_r = −dd.  Through x_r = v · A · diag(1/s), with s_j = ε + Σ_i A(i,j):
   //   G = g · diag(1/s)  (C × N),   t_j = G(:,j) · x_r(:,j),
   //   dv = G · Aᵀ,   dA(i,j) = (vᵀ · G)(i,j) − t_j.
-  scaled_.resize(v.rows(), n_);
-  t_.resize(n_);
-  const int out_lanes = column_lanes(n_);
-  for_lanes(pool, out_lanes, [&](int t) {
-    const auto [c0, c1] = lane_columns(t, out_lanes, n_);
-    auto g = scaled_.middleCols(c0, c1 - c0);
-    g = -(dd_b.middleCols(c0, c1 - c0).array().rowwise() / s.segment(c0, c1 - c0).transpose().array());
-    for (Index j = c0; j < c1; ++j) t_(j) = scaled_.col(j).dot(xr_.col(b * n_ + j));
+  scaled_.resize(c, dd.cols());
+  t_.resize(dd.cols());
+  for_columns(pool, dd, [&](Index c0, Index w) {
+    scaled_.middleCols(c0, w) =
+        -(dd.middleCols(c0, w).array().rowwise() / Eigen::Map<const RowVec<T>>(colsum_.data() + c0, w).array());
+    for (Index j = c0; j < c0 + w; ++j) t_(j) = scaled_.col(j).dot(xr_.col(j));
   });
   // Every block of queries I rebuilds A_I from q and k (a depth-C/4 product) instead of
   // keeping B maps of N × N from the forward pass; then, with A_I = diag(1/Σ) · e:
   //   dv_I = (G · eᵀ) · diag(1/Σ);   dA_I = v_Iᵀ · G − tᵀ;
   //   dE(i,j) = A(i,j)·(dA(i,j) − ρ_i),  ρ_i = Σ_j A(i,j)·dA(i,j)  (the softmax of row i);
-  //   dq_I = k · dE_Iᵀ;   dk += q_I · dE_I  (per lane, summed in lane order).
-  const Index blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
-  const int lanes = static_cast<int>(std::min(blocks, kMaxLanes));
-  size_lanes(lanes);
-  for_lanes(pool, lanes, [&](int t) {
-    Lane& l = lanes_[static_cast<std::size_t>(t)];
-    l.grad.resize(kQueryBlock, n_);
-    const Index first_block = blocks * t / lanes;
-    for (Index blk = first_block; blk < blocks * (t + 1) / lanes; ++blk) {
+  //   dq_I = k · dE_Iᵀ;   dk += q_I · dE_I  (summed over the lanes in lane order).
+  const int lanes = lanes_per_sample(), units = static_cast<int>(batch_) * lanes;
+  lane_acc_.resize(lanes > 1 ? static_cast<std::size_t>(units) : 0);
+  for (Mat<T>& acc : lane_acc_) acc.resize(q.rows(), n_);
+  for_units(units, [&](int u, Scratch& sc) {
+    const Index b = u / lanes, lane = u % lanes;
+    const auto qb = q.middleCols(b * n_, n_), kb = k.middleCols(b * n_, n_), vb = v.middleCols(b * n_, n_);
+    const auto g = scaled_.middleCols(b * n_, n_);
+    const auto t = t_.segment(b * n_, n_);
+    Eigen::Ref<Mat<T>> dk = lanes > 1 ? Eigen::Ref<Mat<T>>(lane_acc_[static_cast<std::size_t>(u)])
+                                      : Eigen::Ref<Mat<T>>(dk_.middleCols(b * n_, n_));  // C/4 × N
+    sc.block.resize(kQueryBlock, n_);
+    sc.grad.resize(kQueryBlock, n_);
+    const Index first_block = blocks * lane / lanes;
+    for (Index blk = first_block; blk < blocks * (lane + 1) / lanes; ++blk) {
       const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
-      auto e = l.block.topRows(w);  // w × N
-      matmul(nullptr, Op::kT, q.middleCols(i0, w), Op::kN, k, e);
-      softmax_numerators<T>(e, l.row_max, l.inv_sum);
+      auto e = sc.block.topRows(w);  // w × N
+      matmul(nullptr, Op::kT, qb.middleCols(i0, w), Op::kN, kb, e);
+      softmax_numerators<T>(e, sc.row_max, sc.inv_sum);
       auto dv = dv_.middleCols(b * n_ + i0, w);
-      matmul(nullptr, Op::kN, scaled_, Op::kT, e, dv);  // C × w
-      dv.array().rowwise() *= l.inv_sum.transpose().array();
-      auto d = l.grad.topRows(w);                                                   // w × N
-      matmul(nullptr, Op::kT, v.middleCols(i0, w), Op::kN, scaled_, d);  // vᵀ_I · G
-      Vec<T>& rho = l.row_max;  // the row maxima are spent
+      matmul(nullptr, Op::kN, g, Op::kT, e, dv);  // C × w
+      dv.array().rowwise() *= sc.inv_sum.transpose().array();
+      auto d = sc.grad.topRows(w);                                     // w × N
+      matmul(nullptr, Op::kT, vb.middleCols(i0, w), Op::kN, g, d);  // v_Iᵀ · G
+      Vec<T>& rho = sc.row_max;  // the row maxima are spent
       rho.setZero(w);
       for (Index j = 0; j < n_; ++j) {
         auto dj = d.col(j);
-        dj.array() -= t_(j);  // dA
+        dj.array() -= t(j);  // dA
         rho += dj.cwiseProduct(e.col(j));
       }
-      rho = rho.cwiseProduct(l.inv_sum);
+      rho = rho.cwiseProduct(sc.inv_sum);
       for (Index j = 0; j < n_; ++j) {
         auto dj = d.col(j);
-        dj = (dj - rho).cwiseProduct(e.col(j)).cwiseProduct(l.inv_sum);  // dE
+        dj = (dj - rho).cwiseProduct(e.col(j)).cwiseProduct(sc.inv_sum);  // dE
       }
       auto dq = dq_.middleCols(b * n_ + i0, w);
-      matmul(nullptr, Op::kN, k, Op::kT, d, dq);  // C/4 × w
+      matmul(nullptr, Op::kN, kb, Op::kT, d, dq);  // C/4 × w
       const T beta = blk == first_block ? T(0) : T(1);
-      matmul(nullptr, Op::kN, q.middleCols(i0, w), Op::kN, d, l.dk, T(1), beta);  // C/4 × N
+      matmul(nullptr, Op::kN, qb.middleCols(i0, w), Op::kN, d, dk, T(1), beta);  // C/4 × N
     }
   });
-  for_lanes(pool, out_lanes, [&](int t) {
-    const auto [c0, c1] = lane_columns(t, out_lanes, n_);
-    auto dk = dk_.middleCols(b * n_ + c0, c1 - c0);
-    dk = lanes_[0].dk.middleCols(c0, c1 - c0);
-    for (int l = 1; l < lanes; ++l) dk += lanes_[static_cast<std::size_t>(l)].dk.middleCols(c0, c1 - c0);
-  });
+  if (lanes > 1) {
+    for (Index b = 0; b < batch_; ++b)
+      for_columns(pool, n_, q.rows(), [&](Index c0, Index w) {
+        auto dk = dk_.middleCols(b * n_ + c0, w);
+        dk = lane_acc_[static_cast<std::size_t>(b * lanes)].middleCols(c0, w);
+        for (int l = 1; l < lanes; ++l) dk += lane_acc_[static_cast<std::size_t>(b * lanes + l)].middleCols(c0, w);
+      });
+  }
 }
 
 template <class T>
@@ -211,7 +235,7 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
   colsum_.resize(n_, batch);
   xr_.resize(h_.rows(), h_.cols());
   diff_.resize(h_.rows(), h_.cols());
-  for (Index b = 0; b < batch; ++b) stream_sample(b);
+  attend();
   const Mat<T>& r = trans_.forward(diff_, mode);
   y_.resize(h_.rows(), h_.cols());
   for_columns(pool, h_, [&](Index c0, Index w) {
@@ -234,7 +258,7 @@ const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
   dq_.resize(q.rows(), q.cols());
   dk_.resize(k.rows(), k.cols());
   dv_.resize(v.rows(), v.cols());
-  for (Index b = 0; b < batch_; ++b) backward_sample(b, dd);
+  attend_backward(dd);
   const std::pair<Dense<T>*, const Mat<T>*> convs[] = {{&q_conv_, &dq_}, {&k_conv_, &dk_},
                                                        {&v_conv_, &dv_}};
   for (const auto& [conv, dout] : convs) {

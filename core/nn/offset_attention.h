@@ -40,17 +40,19 @@ class OffsetAttention {
   const Mat<T>& attention_output() const { return xr_; }
 
  private:
-  void size_lanes(int lanes);
-  void stream_sample(Index b);                      // xr_, colsum_, diff_ of sample b
-  void backward_sample(Index b, const Mat<T>& dd);  // dq_, dk_, dv_ of sample b; dd = d(h − x_r)
+  int lanes_per_sample() const;
+  // fn(unit, scratch) for every unit (a lane of one sample's query blocks), spread over the
+  // pool's threads, each thread with its own scratch.
+  template <class Fn>
+  void for_units(int units, Fn&& fn);
+  void attend();                         // xr_, colsum_, diff_ from q, k, v
+  void attend_backward(const Mat<T>& dd);  // dq_, dk_, dv_; dd = d(h − x_r)
 
-  // Scratch of one lane of blocks (one thread at a time).
-  struct Lane {
-    Mat<T> block;            // kQueryBlock × N: energies, then softmax numerators e
-    Mat<T> grad;             // kQueryBlock × N: backward, dA then dE
-    Mat<T> xr;               // C × N: Σ v_I · A_I
-    Mat<T> dk;               // C/4 × N: Σ q_I · dE_I
-    Mat<T> scaled;           // C × kQueryBlock: v_I · diag(1/Σ)
+  // Scratch of one thread.
+  struct Scratch {
+    Mat<T> block;             // kQueryBlock × N: energies, then softmax numerators e
+    Mat<T> grad;              // kQueryBlock × N: backward, dA then dE
+    Mat<T> scaled;            // C × kQueryBlock: v_I · diag(1/Σ)
     Vec<T> row_max, inv_sum;  // w
   };
 
@@ -60,13 +62,15 @@ class OffsetAttention {
   Index batch_ = 0, n_ = 0;
   Mat<T> h_;                  // C × (B·N)
   Mat<T> colsum_;             // N × B: 1e-9 + Σᵢ A(i,j)
-  Mat<T> partial_;            // N × lanes: per-lane partial sums over queries
-  std::vector<Lane> lanes_;
+  Mat<T> partial_;            // N × (B·lanes): per-lane partial sums over queries
+  std::vector<Scratch> scratch_;
+  std::vector<Mat<T>> lane_acc_;  // with more than one lane per sample: each lane's Σ v_I · A_I
+                                  // (C × N), then in backward its Σ q_I · dE_I (C/4 × N)
   Mat<T> xr_, diff_, y_;      // C × (B·N)
   // backward scratch
   Mat<T> dh_, dq_, dk_, dv_;
-  Mat<T> scaled_;             // C × N: d x_r · diag(1/s) of one sample
-  Vec<T> t_;                  // N: column j of scaled_ · column j of x_r
+  Mat<T> scaled_;             // C × (B·N): d x_r · diag(1/s)
+  Vec<T> t_;                  // B·N: column j of scaled_ · column j of x_r
 };
 
 }  // namespace autorig::nn

@@ -130,28 +130,31 @@ TEST_P(Modes, OffsetAttention) {
               [&](const M& r) { return &sa.backward(r); }, "offset_attention");
 }
 
-// 160 points: the softmax sweeps run in lanes on a 2-thread pool; lanes are fixed by the sizes,
-// so the pool must not change a bit of the outputs or gradients (the math is checked above).
+// 320 columns as one sample of 3 query blocks in two lanes, or as two samples of 160 with one
+// lane each, on a 2-thread pool: lanes are fixed by the sizes, so the pool must not change a
+// bit of the outputs or gradients (the math is checked above).
 TEST_P(Modes, OffsetAttentionOnAPoolEqualsOneThread) {
   ThreadPool pool(2);
-  const M x = random_matrix(8, 2 * 160, 12);
-  const M xyz = random_matrix(3, 2 * 160, 13);
-  const M dy = random_matrix(8, 2 * 160, 14);
-  M out[2], dx[2], grads[2];
-  for (int pooled = 0; pooled < 2; ++pooled) {
-    ParamStore<double> store;
-    OffsetAttention<double> sa(store, "sa", 8);
-    store.finalize(11);
-    if (pooled) store.set_pool(&pool);
-    store.zero_grad();
-    out[pooled] = sa.forward(x, xyz, 2, GetParam());
-    dx[pooled] = sa.backward(dy);
-    grads[pooled] = MatMap<double>(store.grads(), store.size(), 1);
+  const M x = random_matrix(8, 320, 12);
+  const M xyz = random_matrix(3, 320, 13);
+  const M dy = random_matrix(8, 320, 14);
+  for (Index batch : {1, 2}) {
+    M out[2], dx[2], grads[2];
+    for (int pooled = 0; pooled < 2; ++pooled) {
+      ParamStore<double> store;
+      OffsetAttention<double> sa(store, "sa", 8);
+      store.finalize(11);
+      if (pooled) store.set_pool(&pool);
+      store.zero_grad();
+      out[pooled] = sa.forward(x, xyz, batch, GetParam());
+      dx[pooled] = sa.backward(dy);
+      grads[pooled] = MatMap<double>(store.grads(), store.size(), 1);
+    }
+    EXPECT_EQ(out[1], out[0]) << "batch " << batch;
+    EXPECT_EQ(dx[1], dx[0]) << "batch " << batch;
+    EXPECT_EQ(grads[1], grads[0]) << "batch " << batch;
+    EXPECT_GT(grads[0].cwiseAbs().maxCoeff(), 0);
   }
-  EXPECT_EQ(out[1], out[0]);
-  EXPECT_EQ(dx[1], dx[0]);
-  EXPECT_EQ(grads[1], grads[0]);
-  EXPECT_GT(grads[0].cwiseAbs().maxCoeff(), 0);
 }
 
 // x_r = v · Â written out whole, from the layer's own parameters: the reference for the
@@ -178,28 +181,31 @@ M dense_attention_output(const ParamStore<double>& store, const M& x, const M& x
   return xr;
 }
 
-// The attention runs in blocks of 128 queries without an N × N map; 300 points make two full
-// blocks and a partial one.  Both modes must compute the dense formula, on one thread and on
+// The attention runs in blocks of 128 queries without an N × N map.  600 columns as one
+// sample make 5 blocks in two lanes; as two samples of 300, two full blocks and a partial one
+// each, one lane per sample.  Both modes must compute the dense formula, on one thread and on
 // two, and the pool must not change a bit.
 TEST(OffsetAttentionBlocks, MatchTheDenseFormula) {
   ThreadPool pool(2);
-  const M x = random_matrix(8, 2 * 300, 12);
-  const M xyz = random_matrix(3, 2 * 300, 13);
-  M one_thread;
-  for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
-    ParamStore<double> store;
-    OffsetAttention<double> sa(store, "sa", 8);
-    store.finalize(11);
-    store.set_pool(p);
-    const M expected = dense_attention_output(store, x, xyz, 2);
-    ASSERT_GT(expected.cwiseAbs().maxCoeff(), 0);
-    for (Mode mode : {Mode::kTrain, Mode::kInfer}) {
-      sa.forward(x, xyz, 2, mode);
-      EXPECT_LT((sa.attention_output() - expected).cwiseAbs().maxCoeff(), 1e-12)
-          << (p ? "pool" : "one thread");
+  const M x = random_matrix(8, 600, 12);
+  const M xyz = random_matrix(3, 600, 13);
+  for (Index batch : {1, 2}) {
+    M one_thread;
+    for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
+      ParamStore<double> store;
+      OffsetAttention<double> sa(store, "sa", 8);
+      store.finalize(11);
+      store.set_pool(p);
+      const M expected = dense_attention_output(store, x, xyz, batch);
+      ASSERT_GT(expected.cwiseAbs().maxCoeff(), 0);
+      for (Mode mode : {Mode::kTrain, Mode::kInfer}) {
+        sa.forward(x, xyz, batch, mode);
+        EXPECT_LT((sa.attention_output() - expected).cwiseAbs().maxCoeff(), 1e-12)
+            << (p ? "pool" : "one thread") << ", batch " << batch;
+      }
+      if (p == nullptr) one_thread = sa.attention_output();
+      else EXPECT_EQ(sa.attention_output(), one_thread) << "batch " << batch;  // bit for bit
     }
-    if (p == nullptr) one_thread = sa.attention_output();
-    else EXPECT_EQ(sa.attention_output(), one_thread);  // bit for bit on the pool
   }
 }
 

@@ -2,6 +2,7 @@
 #include "core/nn/activation.h"
 #include "core/nn/thread_pool.h"
 #include "core/nn/batchnorm.h"
+#include "core/nn/exp_shifted.h"
 #include "core/nn/grouping.h"
 #include "core/nn/param_store.h"
 #include "core/nn/pooling.h"
@@ -10,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 #include <tuple>
 
@@ -125,6 +127,39 @@ void check_max_pool_routing(Index rows, Index group, Index groups) {
       for (Index k = gi * group; k < (gi + 1) * group; ++k)
         ASSERT_EQ(dx(r, k), k == first ? dy(r, gi) : T(0)) << "row " << r << " column " << k;
     }
+}
+
+// The softmax's exp pass: within 2 float ulps of std::exp over the whole range a softmax
+// meets (arguments ≤ 0), 0 below float's range, NaN kept, sums added, the tail of a
+// 37-value column (not a multiple of 16) handled.
+TEST(ExpShifted, MatchesStdExpOnNonPositiveArguments) {
+  constexpr Index n = 37;
+  for (float lo : {-1.0f, -20.0f, -90.0f, -200.0f}) {
+    std::vector<float> x(n), shift(n), sum(n, 1.0f);
+    for (Index i = 0; i < n; ++i) {
+      shift[i] = 0.25f * static_cast<float>(i % 5);
+      x[i] = shift[i] + lo * static_cast<float>(i) / (n - 1);
+    }
+    const std::vector<float> arg = [&] {
+      std::vector<float> a(n);
+      for (Index i = 0; i < n; ++i) a[i] = x[i] - shift[i];
+      return a;
+    }();
+    exp_shifted_accumulate(x.data(), shift.data(), sum.data(), n);
+    for (Index i = 0; i < n; ++i) {
+      const float want = std::exp(arg[i]);
+      if (want < 1e-37f) {
+        EXPECT_LE(x[i], 1e-37f) << arg[i];
+      } else {
+        EXPECT_NEAR(x[i], want, 2.5e-7f * want) << arg[i];
+      }
+      EXPECT_FLOAT_EQ(sum[i], 1.0f + x[i]);
+    }
+  }
+  std::vector<float> x = {std::nanf(""), 0.0f}, shift = {0.0f, 0.0f}, sum = {0.0f, 0.0f};
+  exp_shifted_accumulate(x.data(), shift.data(), sum.data(), 2);
+  EXPECT_TRUE(std::isnan(x[0]));
+  EXPECT_EQ(x[1], 1.0f);
 }
 
 TEST(MaxPoolGroups, RoutesToTheFirstMaximumOnEveryLane) {
