@@ -25,8 +25,10 @@ class Dense {
   Index out() const { return out_; }
   const Mat<T>& output() const { return y_; }
   MatMap<T> weight() { return store_->value(w_); }
+  MatMap<T> weight_grad() { return store_->grad(w_); }
   bool has_bias() const { return has_bias_; }
   MatMap<T> bias() { return store_->value(b_); }
+  MatMap<T> bias_grad() { return store_->grad(b_); }
   ThreadPool* pool() const { return store_->pool(); }
 
  private:

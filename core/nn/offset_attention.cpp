@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <stdexcept>
+#include <string>
 #include <utility>
 
 namespace autorig::nn {
@@ -94,10 +95,10 @@ void OffsetAttention<T>::for_units(int units, Fn&& fn) {
 
 template <class T>
 void OffsetAttention<T>::attend() {
-  const Mat<T>& q = q_conv_.output();  // C/4 × (B·N)
-  const Mat<T>& k = k_conv_.output();  // C/4 × (B·N)
-  const Mat<T>& v = v_conv_.output();  // C × (B·N)
-  const Index c = v.rows(), blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
+  const Index c4 = q_conv_.out(), c = v_conv_.out(), blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
+  const auto q = qkv_.topRows(c4);          // C/4 × (B·N)
+  const auto k = qkv_.middleRows(c4, c4);  // C/4 × (B·N)
+  const auto v = qkv_.bottomRows(c);       // C × (B·N)
   const int lanes = lanes_per_sample(), units = static_cast<int>(batch_) * lanes;
   partial_.resize(n_, units);
   lane_acc_.resize(lanes > 1 ? static_cast<std::size_t>(units) : 0);
@@ -145,10 +146,12 @@ void OffsetAttention<T>::attend() {
 
 template <class T>
 void OffsetAttention<T>::attend_backward(const Mat<T>& dd) {
-  const Mat<T>& q = q_conv_.output();  // C/4 × (B·N)
-  const Mat<T>& k = k_conv_.output();  // C/4 × (B·N)
-  const Mat<T>& v = v_conv_.output();  // C × (B·N)
-  const Index c = v.rows(), blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
+  const Index c4 = q_conv_.out(), c = v_conv_.out(), blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
+  const auto q = qkv_.topRows(c4);          // C/4 × (B·N)
+  const auto k = qkv_.middleRows(c4, c4);  // C/4 × (B·N)
+  const auto v = qkv_.bottomRows(c);       // C × (B·N)
+  dqkv_.resize(qkv_.rows(), qkv_.cols());
+  auto dq_all = dqkv_.topRows(c4), dk_all = dqkv_.middleRows(c4, c4), dv_all = dqkv_.bottomRows(c);
   ThreadPool* pool = store_->pool();
   // g = d x_r = −dd.  Through x_r = v · A · diag(1/s), with s_j = ε + Σ_i A(i,j):
   //   G = g · diag(1/s)  (C × N),   t_j = G(:,j) · x_r(:,j),
@@ -167,14 +170,14 @@ void OffsetAttention<T>::attend_backward(const Mat<T>& dd) {
   //   dq_I = k · dE_Iᵀ;   dk += q_I · dE_I  (summed over the lanes in lane order).
   const int lanes = lanes_per_sample(), units = static_cast<int>(batch_) * lanes;
   lane_acc_.resize(lanes > 1 ? static_cast<std::size_t>(units) : 0);
-  for (Mat<T>& acc : lane_acc_) acc.resize(q.rows(), n_);
+  for (Mat<T>& acc : lane_acc_) acc.resize(c4, n_);
   for_units(units, [&](int u, Scratch& sc) {
     const Index b = u / lanes, lane = u % lanes;
     const auto qb = q.middleCols(b * n_, n_), kb = k.middleCols(b * n_, n_), vb = v.middleCols(b * n_, n_);
     const auto g = scaled_.middleCols(b * n_, n_);
     const auto t = t_.segment(b * n_, n_);
     Eigen::Ref<Mat<T>> dk = lanes > 1 ? Eigen::Ref<Mat<T>>(lane_acc_[static_cast<std::size_t>(u)])
-                                      : Eigen::Ref<Mat<T>>(dk_.middleCols(b * n_, n_));  // C/4 × N
+                                      : Eigen::Ref<Mat<T>>(dk_all.middleCols(b * n_, n_));  // C/4 × N
     sc.block.resize(kQueryBlock, n_);
     sc.grad.resize(kQueryBlock, n_);
     const Index first_block = blocks * lane / lanes;
@@ -183,7 +186,7 @@ void OffsetAttention<T>::attend_backward(const Mat<T>& dd) {
       auto e = sc.block.topRows(w);  // w × N
       matmul(nullptr, Op::kT, qb.middleCols(i0, w), Op::kN, kb, e);
       softmax_numerators<T>(e, sc.row_max, sc.inv_sum);
-      auto dv = dv_.middleCols(b * n_ + i0, w);
+      auto dv = dv_all.middleCols(b * n_ + i0, w);
       matmul(nullptr, Op::kN, g, Op::kT, e, dv);  // C × w
       dv.array().rowwise() *= sc.inv_sum.transpose().array();
       auto d = sc.grad.topRows(w);                                     // w × N
@@ -200,7 +203,7 @@ void OffsetAttention<T>::attend_backward(const Mat<T>& dd) {
         auto dj = d.col(j);
         dj = (dj - rho).cwiseProduct(e.col(j)).cwiseProduct(sc.inv_sum);  // dE
       }
-      auto dq = dq_.middleCols(b * n_ + i0, w);
+      auto dq = dq_all.middleCols(b * n_ + i0, w);
       matmul(nullptr, Op::kN, kb, Op::kT, d, dq);  // C/4 × w
       const T beta = blk == first_block ? T(0) : T(1);
       matmul(nullptr, Op::kN, qb.middleCols(i0, w), Op::kN, d, dk, T(1), beta);  // C/4 × N
@@ -208,8 +211,8 @@ void OffsetAttention<T>::attend_backward(const Mat<T>& dd) {
   });
   if (lanes > 1) {
     for (Index b = 0; b < batch_; ++b)
-      for_columns(pool, n_, q.rows(), [&](Index c0, Index w) {
-        auto dk = dk_.middleCols(b * n_ + c0, w);
+      for_columns(pool, n_, c4, [&](Index c0, Index w) {
+        auto dk = dk_all.middleCols(b * n_ + c0, w);
         dk = lane_acc_[static_cast<std::size_t>(b * lanes)].middleCols(c0, w);
         for (int l = 1; l < lanes; ++l) dk += lane_acc_[static_cast<std::size_t>(b * lanes + l)].middleCols(c0, w);
       });
@@ -221,6 +224,9 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
                                           Mode mode) {
   if (batch <= 0 || x.cols() % batch != 0 || xyz.cols() != x.cols())
     throw std::invalid_argument("SA_Layer: inconsistent batch/point counts");
+  if (x.rows() != v_conv_.in())
+    throw std::invalid_argument("SA_Layer: input has " + std::to_string(x.rows()) +
+                                " channels, expected " + std::to_string(v_conv_.in()));
   batch_ = batch;
   n_ = x.cols() / batch;
   ThreadPool* pool = store_->pool();
@@ -229,9 +235,15 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
   for_columns(pool, x, [&](Index c0, Index w) {
     h_.middleCols(c0, w) = x.middleCols(c0, w) + pos.middleCols(c0, w);
   });
-  q_conv_.forward(h_);
-  k_conv_.forward(h_);
-  v_conv_.forward(h_);
+  // q, k, v in one product: [q; k; v] = [Wq; Wk; Wv] · h + [0; 0; bv].
+  const Index c = x.rows(), c4 = q_conv_.out();
+  w_qkv_.resize(2 * c4 + c, c);
+  w_qkv_.topRows(c4) = q_conv_.weight();
+  w_qkv_.middleRows(c4, c4) = k_conv_.weight();
+  w_qkv_.bottomRows(c) = v_conv_.weight();
+  b_qkv_.setZero(2 * c4 + c);
+  b_qkv_.tail(c) = v_conv_.bias().col(0);
+  matmul(pool, Op::kN, w_qkv_, Op::kN, h_, qkv_, T(1), T(0), RowShiftAct<T>{b_qkv_.data()});
   colsum_.resize(n_, batch);
   xr_.resize(h_.rows(), h_.cols());
   diff_.resize(h_.rows(), h_.cols());
@@ -252,19 +264,16 @@ const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
   for_columns(pool, dy, [&](Index c0, Index w) {
     dh_.middleCols(c0, w) = dy.middleCols(c0, w) + dd.middleCols(c0, w);
   });
-  const Mat<T>& q = q_conv_.output();
-  const Mat<T>& k = k_conv_.output();
-  const Mat<T>& v = v_conv_.output();
-  dq_.resize(q.rows(), q.cols());
-  dk_.resize(k.rows(), k.cols());
-  dv_.resize(v.rows(), v.cols());
   attend_backward(dd);
-  const std::pair<Dense<T>*, const Mat<T>*> convs[] = {{&q_conv_, &dq_}, {&k_conv_, &dk_},
-                                                       {&v_conv_, &dv_}};
-  for (const auto& [conv, dout] : convs) {
-    const Mat<T>& dx = conv->backward(*dout);
-    for_columns(pool, dh_, [&](Index c0, Index w) { dh_.middleCols(c0, w) += dx.middleCols(c0, w); });
-  }
+  // The three projections' gradients in one product each:
+  //   d[Wq; Wk; Wv] = [dq; dk; dv] · hᵀ,   dh += [Wq; Wk; Wv]ᵀ · [dq; dk; dv].
+  const Index c = h_.rows(), c4 = q_conv_.out();
+  matmul(pool, Op::kN, dqkv_, Op::kT, h_, dw_qkv_);
+  q_conv_.weight_grad() += dw_qkv_.topRows(c4);
+  k_conv_.weight_grad() += dw_qkv_.middleRows(c4, c4);
+  v_conv_.weight_grad() += dw_qkv_.bottomRows(c);
+  v_conv_.bias_grad().col(0) += dqkv_.bottomRows(c).rowwise().sum();
+  matmul(pool, Op::kT, w_qkv_, Op::kN, dqkv_, dh_, T(1), T(1));
   xyz_proj_.backward(dh_, /*want_dx=*/false);
   return dh_;
 }

@@ -45,8 +45,8 @@ class OffsetAttention {
   // pool's threads, each thread with its own scratch.
   template <class Fn>
   void for_units(int units, Fn&& fn);
-  void attend();                         // xr_, colsum_, diff_ from q, k, v
-  void attend_backward(const Mat<T>& dd);  // dq_, dk_, dv_; dd = d(h − x_r)
+  void attend();                           // xr_, colsum_, diff_ from qkv_
+  void attend_backward(const Mat<T>& dd);  // dqkv_; dd = d(h − x_r)
 
   // Scratch of one thread.
   struct Scratch {
@@ -57,10 +57,14 @@ class OffsetAttention {
   };
 
   ParamStore<T>* store_;
-  Dense<T> xyz_proj_, q_conv_, k_conv_, v_conv_;
+  Dense<T> xyz_proj_;
+  Dense<T> q_conv_, k_conv_, v_conv_;  // their parameters, applied as one stacked product
   ConvBnAct<T> trans_;  // ReLU(BN(trans_conv(·))): "trans_conv" and "after_norm"
   Index batch_ = 0, n_ = 0;
   Mat<T> h_;                  // C × (B·N)
+  Mat<T> w_qkv_;              // (C/4 + C/4 + C) × C: [Wq; Wk; Wv], copied at every forward
+  Vec<T> b_qkv_;              // C/4 + C/4 + C: [0; 0; bv]
+  Mat<T> qkv_;                // (C/4 + C/4 + C) × (B·N): [q; k; v]
   Mat<T> colsum_;             // N × B: 1e-9 + Σᵢ A(i,j)
   Mat<T> partial_;            // N × (B·lanes): per-lane partial sums over queries
   std::vector<Scratch> scratch_;
@@ -68,7 +72,9 @@ class OffsetAttention {
                                   // (C × N), then in backward its Σ q_I · dE_I (C/4 × N)
   Mat<T> xr_, diff_, y_;      // C × (B·N)
   // backward scratch
-  Mat<T> dh_, dq_, dk_, dv_;
+  Mat<T> dh_;
+  Mat<T> dqkv_;               // (C/4 + C/4 + C) × (B·N): [dq; dk; dv]
+  Mat<T> dw_qkv_;             // (C/4 + C/4 + C) × C
   Mat<T> scaled_;             // C × (B·N): d x_r · diag(1/s)
   Vec<T> t_;                  // B·N: column j of scaled_ · column j of x_r
 };
