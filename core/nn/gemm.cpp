@@ -80,6 +80,10 @@ void finish_slab(const RowShiftAct<T>& f, Index m, Index n, T* c, Index ldc) {
   if (f.shift != nullptr) y.colwise() += Eigen::Map<const Vec<T>>(f.shift, m);
   if (f.act == Activation::kReLU) y = y.cwiseMax(T(0));
   if (f.act == Activation::kLeakyReLU) y = y.cwiseMax(T(kLeakySlope) * y);
+  if (f.row_max != nullptr) {
+    Eigen::Map<Vec<T>> mx(f.row_max, m);
+    for (Index j = 0; j < n; ++j) mx = mx.cwiseMax(y.col(j));
+  }
 }
 
 template <class T>
@@ -112,7 +116,8 @@ void gemm_impl(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, T 
   }
   // Split C into column slabs (or row slabs when C is tall and narrow); each thread runs
   // the sequential kernel on its slab, so the split never changes what a slab computes.
-  const bool by_columns = n >= m || n >= 64 * threads;
+  // (Row maxima want whole rows in one slab: they split by rows.)
+  const bool by_columns = finish.row_max == nullptr && (n >= m || n >= 64 * threads);
   const Index extent = by_columns ? n : m;
   const Index step = (extent + threads - 1) / threads;
   pool->run(threads, [&](int t) {
@@ -125,6 +130,7 @@ void gemm_impl(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, T 
       const T* as = op_a == Op::kN ? a + lo : a + lo * lda;
       RowShiftAct<T> rows = finish;
       if (rows.shift != nullptr) rows.shift += lo;
+      if (rows.row_max != nullptr) rows.row_max += lo;
       sequential(op_a, op_b, hi - lo, n, k, alpha, as, lda, b, ldb, beta, c + lo, ldc, rows);
     }
   });

@@ -22,11 +22,14 @@ const char* float_gemm_kernel();
 //   c = act(c + shift[i])
 // done by the thread that computed the slab, while it is in cache (a bias, or a folded
 // BatchNorm's shift, and the activation that follows it).
+// With row_max set, every row's maximum of the finished C is also max-ed into row_max[i]
+// (the caller initializes it; a softmax over rows needs it before its exp pass).
 template <class T>
 struct RowShiftAct {
   const T* shift = nullptr;  // m values; nullptr: no shift
   Activation act = Activation::kNone;
-  bool active() const { return shift != nullptr || act != Activation::kNone; }
+  T* row_max = nullptr;      // m values; nullptr: not wanted
+  bool active() const { return shift != nullptr || act != Activation::kNone || row_max != nullptr; }
 };
 
 // pool == nullptr runs on the calling thread.

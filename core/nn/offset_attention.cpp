@@ -6,6 +6,7 @@
 #include "core/nn/thread_pool.h"
 
 #include <algorithm>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -47,18 +48,25 @@ void for_tasks(ThreadPool* pool, int tasks, Fn&& fn) {
   }
 }
 
-// Softmax numerators of each row of e (w queries × N keys, in place): e = exp(e − row max),
-// and inv_sum = 1 / Σ_j e (w values).  The division by the row sums is left to the callers,
-// who fold diag(inv_sum) into an operand w times smaller than e.  e is column-major, so both
-// passes run down whole columns, vectorized across the queries.  row_max: w values of scratch.
+// Softmax numerators of each row of e (w queries × N keys, in place), given the row maxima:
+// e = exp(e − row max), and inv_sum = 1 / Σ_j e (w values).  The division by the row sums is
+// left to the callers, who fold diag(inv_sum) into an operand w times smaller than e.  e is
+// column-major, so the pass runs down whole columns, vectorized across the queries.
 template <class T, class E>
-void softmax_numerators(E&& e, Vec<T>& row_max, Vec<T>& inv_sum) {
-  const Index n = e.cols();
-  row_max = e.col(0);
-  for (Index j = 1; j < n; ++j) row_max = row_max.cwiseMax(e.col(j));
+void softmax_numerators(E&& e, const Vec<T>& row_max, Vec<T>& inv_sum) {
   inv_sum.setZero(e.rows());
-  for (Index j = 0; j < n; ++j) exp_shifted_accumulate(&e(0, j), row_max.data(), inv_sum.data(), e.rows());
+  for (Index j = 0; j < e.cols(); ++j) exp_shifted_accumulate(&e(0, j), row_max.data(), inv_sum.data(), e.rows());
   inv_sum = inv_sum.cwiseInverse();
+}
+
+// e = q_Iᵀ k (w × N, the energies of queries I) with their row maxima from the product's
+// finish (no separate pass), then softmax_numerators.
+template <class T, class Q, class K, class E>
+void block_softmax_numerators(const Q& q_i, const K& k, E&& e, Vec<T>& row_max, Vec<T>& inv_sum) {
+  row_max.setConstant(q_i.cols(), -std::numeric_limits<T>::infinity());
+  matmul(nullptr, Op::kT, q_i, Op::kN, k, e, T(1), T(0),
+         RowShiftAct<T>{nullptr, Activation::kNone, row_max.data()});
+  softmax_numerators<T>(e, row_max, inv_sum);
 }
 
 // fn(first column, width) over parts of `cols` columns of `rows` values, on the pool
@@ -116,8 +124,7 @@ void OffsetAttention<T>::attend() {
     for (Index blk = first_block; blk < blocks * (lane + 1) / lanes; ++blk) {
       const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
       auto e = sc.block.topRows(w);                                   // w × N: queries × keys
-      matmul(nullptr, Op::kT, qb.middleCols(i0, w), Op::kN, kb, e);  // energy of these queries
-      softmax_numerators<T>(e, sc.row_max, sc.inv_sum);               // A_I = diag(inv_sum) · e
+      block_softmax_numerators<T>(qb.middleCols(i0, w), kb, e, sc.row_max, sc.inv_sum);  // A_I = diag(inv_sum) · e
       auto vs = sc.scaled.leftCols(w);
       vs.noalias() = vb.middleCols(i0, w) * sc.inv_sum.asDiagonal();  // C × w
       const T beta = blk == first_block ? T(0) : T(1);
@@ -184,8 +191,7 @@ void OffsetAttention<T>::attend_backward(const Mat<T>& dd) {
     for (Index blk = first_block; blk < blocks * (lane + 1) / lanes; ++blk) {
       const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
       auto e = sc.block.topRows(w);  // w × N
-      matmul(nullptr, Op::kT, qb.middleCols(i0, w), Op::kN, kb, e);
-      softmax_numerators<T>(e, sc.row_max, sc.inv_sum);
+      block_softmax_numerators<T>(qb.middleCols(i0, w), kb, e, sc.row_max, sc.inv_sum);
       auto dv = dv_all.middleCols(b * n_ + i0, w);
       matmul(nullptr, Op::kN, g, Op::kT, e, dv);  // C × w
       dv.array().rowwise() *= sc.inv_sum.transpose().array();

@@ -1,6 +1,7 @@
 #include "core/nn/sgemm_avx512.h"
 
 #include <algorithm>
+#include <limits>
 #include <cstdlib>
 #include <memory>
 #include <new>
@@ -191,7 +192,7 @@ inline __m512 finish_vector(__m512 r, __m512 shift, Activation act) {
 // through a wide register, a store-to-load forwarding stall on every call.)
 template <class BStrip>
 void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, float* c, Index ldc,
-                  Index mr, Index nr, const TileStore& st, const float* shift) {
+                  Index mr, Index nr, const TileStore& st, const float* shift, float* row_max) {
   BStrip bs = strip;
   __m512 lo[kNr], hi[kNr];
 #pragma GCC unroll 12
@@ -220,6 +221,8 @@ void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, flo
   const __m512 va = _mm512_set1_ps(st.alpha), vb = _mm512_set1_ps(st.beta);
   const bool finish = st.finish;
   __m512 s0 = _mm512_setzero_ps(), s1 = _mm512_setzero_ps();
+  const bool want_max = finish && row_max != nullptr;
+  __m512 mx0 = _mm512_set1_ps(-std::numeric_limits<float>::infinity()), mx1 = mx0;
   if (finish && shift != nullptr) {
     s0 = _mm512_maskz_loadu_ps(m0, shift);
     s1 = _mm512_maskz_loadu_ps(m1, shift + 16);
@@ -239,6 +242,14 @@ void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, flo
     }
     _mm512_mask_storeu_ps(cj, m0, r0);
     _mm512_mask_storeu_ps(cj + 16, m1, r1);
+    if (want_max) {
+      mx0 = _mm512_max_ps(mx0, r0);
+      mx1 = _mm512_max_ps(mx1, r1);
+    }
+  }
+  if (want_max) {
+    _mm512_mask_storeu_ps(row_max, m0, _mm512_max_ps(mx0, _mm512_maskz_loadu_ps(m0, row_max)));
+    _mm512_mask_storeu_ps(row_max + 16, m1, _mm512_max_ps(mx1, _mm512_maskz_loadu_ps(m1, row_max + 16)));
   }
 }
 
@@ -258,6 +269,7 @@ void finish_c(Index m, Index n, const RowShiftAct<float>& f, float* c, Index ldc
       if (f.shift != nullptr) x += f.shift[i];
       if (f.act == Activation::kReLU) x = std::max(x, 0.0f);
       if (f.act == Activation::kLeakyReLU) x = std::max(x, float(kLeakySlope) * x);
+      if (f.row_max != nullptr) f.row_max[i] = std::max(f.row_max[i], x);
     }
 }
 
@@ -303,15 +315,16 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
             const Index mr = std::min<Index>(kMr, mc - ir);
             const float* b0 = b_at(pc, jc + jr);
             const float* shift = finish.shift != nullptr ? finish.shift + ic + ir : nullptr;
+            float* row_max = finish.row_max != nullptr ? finish.row_max + ic + ir : nullptr;
             if (jr < direct && op_b == Op::kN) {
               const ColumnsB strip{b0, b0 + 4 * ldb, b0 + 8 * ldb, ldb, 3 * ldb};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, row_max);
             } else if (jr < direct) {
               const RowsB strip{b0, ldb};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, row_max);
             } else {
               const PackedB strip{bp + ((jr - direct) / kNr) * kc * kNr};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, row_max);
             }
           }
         }

@@ -176,6 +176,38 @@ TEST(Gemm, FinishAddsTheRowShiftThenTheActivationOnce) {
       }
 }
 
+// The row maxima of the finished C, max-ed into what the caller put there: across the
+// micro-tiles' edges (m = 45, n = 29), several depth blocks (k = 800: only the last one
+// counts), on the pool (which then splits by rows), and with nothing to multiply (k = 0).
+TEST(Gemm, FinishTakesTheRowMaximaOfTheFinishedC) {
+  ThreadPool pool(2);
+  std::mt19937 rng(6);
+  for (const Case& base : {Case{Op::kT, Op::kN, 45, 29, 32, 32, 32, 45, 1.0f, 0.0f},
+                           Case{Op::kN, Op::kN, 70, 300, 800, 70, 800, 71, 1.0f, 0.0f},
+                           Case{Op::kN, Op::kT, 45, 13, 0, 45, 13, 45, 1.0f, 0.5f}})
+    for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
+      Operands o = random_operands(base, rng);
+      const std::vector<float> want = reference(base, o);
+      std::vector<float> row_max(static_cast<std::size_t>(base.m), -std::numeric_limits<float>::infinity());
+      row_max[3] = 1e9f;  // a maximum already there stays
+      gemm(p, base.op_a, base.op_b, base.m, base.n, base.k, base.alpha, o.a.data(), base.lda,
+           o.b.data(), base.ldb, base.beta, o.c.data(), base.ldc,
+           {nullptr, Activation::kReLU, row_max.data()});
+      for (Index i = 0; i < base.m; ++i) {
+        float expected = i == 3 ? 1e9f : 0.0f;  // ReLU: every row's maximum is ≥ 0
+        for (Index j = 0; j < base.n; ++j)
+          expected = std::max(expected, o.c[static_cast<std::size_t>(i + j * base.ldc)]);
+        EXPECT_EQ(row_max[static_cast<std::size_t>(i)], expected) << "row " << i << ", k " << base.k;
+        float want_max = 0.0f;
+        for (Index j = 0; j < base.n; ++j)
+          want_max = std::max(want_max, want[static_cast<std::size_t>(i + j * base.ldc)]);
+        if (i != 3) {
+          EXPECT_NEAR(row_max[static_cast<std::size_t>(i)], want_max, 1e-5 * (1.0 + double(base.k)));
+        }
+      }
+    }
+}
+
 TEST(Gemm, DoubleMatchesADoubleLoop) {
   std::vector<double> a{1, 2, 3, 4, 5, 6}, b{1, 0, -1, 2, 1, 0}, c(4, 9.0);
   // A 2×3 (column-major), B 3×2: C = A·B
