@@ -17,6 +17,9 @@
 
 #include <gtest/gtest.h>
 
+#include <stdexcept>
+#include <string>
+
 namespace autorig::nn {
 namespace {
 
@@ -162,6 +165,7 @@ TEST_P(Modes, OffsetAttentionOnAPoolEqualsOneThread) {
 M dense_attention_output(const ParamStore<double>& store, const M& x, const M& xyz, Index batch) {
   auto param = [&](const std::string& name) -> M {
     const TensorSpec* t = store.find_param("sa." + name);
+    if (t == nullptr) throw std::logic_error("no parameter sa." + name);
     return Eigen::Map<const M>(store.values() + t->offset, t->rows, t->cols);
   };
   const M h = x + param("xyz_proj.weight") * xyz;
@@ -262,6 +266,7 @@ TEST_P(Modes, FusedLocalOpEqualsGroupThenLocalOp) {
   for (const auto& spec : ref_store.param_specs()) {  // same names, so copy by name
     const TensorSpec* f = fused_store.find_param(spec.name);
     ASSERT_NE(f, nullptr) << spec.name;
+    ASSERT_NE(f, nullptr) << spec.name;
     std::copy_n(fused_store.values() + f->offset, spec.size(), ref_store.values() + spec.offset);
   }
   const M xyz = random_matrix(3, 2 * 16, 4);
@@ -280,6 +285,7 @@ TEST_P(Modes, FusedLocalOpEqualsGroupThenLocalOp) {
   EXPECT_LT((dx_fused - dx_ref).cwiseAbs().maxCoeff(), 1e-12);
   for (const auto& spec : ref_store.param_specs()) {
     const TensorSpec* f = fused_store.find_param(spec.name);
+    ASSERT_NE(f, nullptr) << spec.name;
     const double diff = (ConstMatMap<double>(fused_store.grads() + f->offset, spec.size(), 1) -
                          ConstMatMap<double>(ref_store.grads() + spec.offset, spec.size(), 1))
                             .cwiseAbs()
