@@ -9,7 +9,7 @@ target_compile_options(rig_alloc_count_obj PRIVATE -fno-builtin)
 set_target_properties(rig_alloc_count_obj PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_link_libraries(rig_alloc_count_obj PRIVATE autorig::warnings)
 
-add_executable(rig-bench rig_bench.cpp flops.cpp alloc_new.cpp
+add_executable(rig-bench rig_bench.cpp flops.cpp fma_peak.cpp alloc_new.cpp
   $<TARGET_OBJECTS:rig_alloc_count_obj>)
 target_include_directories(rig-bench PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(rig-bench PRIVATE autorig::core autorig::warnings)

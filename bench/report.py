@@ -69,6 +69,11 @@ def main():
         out.append(f"- PyTorch runs every case twice, with the machine's OpenBLAS core (the env "
                    f"above) and with the AVX-512 core chosen by torch.mm 1024³ GFLOP/s ({tried} → "
                    f"{probe.get('chosen') or '?'}); the faster run of each case counts")
+    peak = cases.get("fma_peak", {})
+    if "gflops_achieved" in peak:
+        out.append(f"- FMA ceiling: {peak['gflops_achieved']:.0f} GFLOP/s on {peak['threads']} threads "
+                   f"(`rig-bench --fma-peak`: independent {peak['lanes']}-float FMAs in registers, "
+                   "no memory traffic)")
     if args.seconds is not None:
         out.append(f"- Total run time: {args.seconds} s")
     out.append("")

@@ -15,6 +15,7 @@
 // in an OpenMP build, OpenMP's.  Output: one JSON line (docs/performance.md).
 #include "bench/alloc_count.h"
 #include "bench/flops.h"
+#include "bench/fma_peak.h"
 #include "core/models/model.h"
 #include "core/nn/optimizer.h"
 
@@ -81,6 +82,7 @@ struct Options {
   bool flops_only = false;
   int trace_allocs = 0;
   // trace_allocs: backtraces of the first N allocations of one steady-state call
+  bool fma_peak = false;
   bool sgemm = false;
   std::string sgemm_impl = "eigen";  // eigen: c.noalias() = a * b; engine: nn::gemm
   long m = 0, n = 0, k = 0;
@@ -94,7 +96,8 @@ struct Options {
                "                 [--threads T] [--seed S] [--trace-allocs N] [--json]\n"
                "       rig-bench --sgemm M N K [--sgemm-impl eigen|engine] [--iters K]\n"
                "                 [--max-seconds S] [--threads T] [--json]\n"
-               "       rig-bench --flops --model NAME --mode MODE --batch B --points N\n",
+               "       rig-bench --flops --model NAME --mode MODE --batch B --points N\n"
+               "       rig-bench --fma-peak [--threads T] [--json]\n",
                why.c_str());
   std::exit(2);
 }
@@ -138,6 +141,7 @@ Options parse(int argc, char** argv) {
     else if (a == "--trace-allocs")
       o.trace_allocs = static_cast<int>(parse_long(next("--trace-allocs"), a.c_str(), 1));
     else if (a == "--flops") o.flops_only = true;
+    else if (a == "--fma-peak") o.fma_peak = true;
     else if (a == "--sgemm") {
       o.sgemm = true;
       o.m = parse_long(next("--sgemm M"), "--sgemm M", 1);
@@ -151,7 +155,7 @@ Options parse(int argc, char** argv) {
     else usage("unknown argument " + a);
   }
   if (o.min_iters > o.iters) o.min_iters = o.iters;
-  if (!o.sgemm) {
+  if (!o.sgemm && !o.fma_peak) {
     if (o.model.empty()) usage("--model is required");
     if (o.mode != "infer" && o.mode != "train") usage("--mode must be infer or train");
   }
@@ -326,6 +330,18 @@ int run_sgemm(const Options& o, int threads) {
   return 0;
 }
 
+// The register-only FMA ceiling on the engine's pool (bench/fma_peak.h).
+int run_fma_peak(const Options& o, int threads) {
+  const autorig::bench::FmaPeak peak = autorig::bench::measure_fma_peak(engine_pool(), 5);
+  nlohmann::json j;
+  j["probe"] = "fma_peak";
+  j["threads"] = threads;
+  j["lanes"] = peak.lanes;
+  j["gflops_achieved"] = peak.gflops;
+  emit(o, j);
+  return 0;
+}
+
 int run_model(const Options& o, int threads) {
   ModelConfig config;  // full-size defaults
   config.model = o.model;
@@ -458,6 +474,7 @@ int main(int argc, char** argv) {
   engine_pool(threads);
 #endif
   try {
+    if (o.fma_peak) return run_fma_peak(o, threads);
     return o.sgemm ? run_sgemm(o, threads) : run_model(o, threads);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "rig-bench: %s\n", e.what());

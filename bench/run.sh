@@ -111,8 +111,9 @@ record() {  # record CASE JSON-or-empty
 meta >>"$RAW"
 echo "{\"kind\": \"torch_core_probe\", \"gflops_by_core\": {${core_probes%, }}, \"chosen\": \"$best_core\"}" >>"$RAW"
 
-# sgemm probes: the ceiling.  1024³, and conv_fuse's shape at batch 16
+# The FMA ceiling (a register-only loop), then the sgemm probes.  1024³, and conv_fuse's shape at batch 16
 # (pct-baseline: 1024 × 512 · 512 × 16384).
+record "fma_peak" "$("$BIN" --fma-peak --threads "$THREADS" --json)"
 for shape in "1024 1024 1024" "1024 16384 512"; do
   # shellcheck disable=SC2086
   record "sgemm:$shape:eigen" "$("$BIN" --sgemm $shape --sgemm-impl eigen --threads "$THREADS" \
