@@ -9,7 +9,6 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
-#include <utility>
 
 namespace autorig::nn {
 
@@ -28,14 +27,14 @@ OffsetAttention<T>::OffsetAttention(ParamStore<T>& store, const std::string& nam
 
 namespace {
 
-// At most this many lanes of query blocks per sample; a sample gets kLaneTarget / batch of
-// them (at least 1), so a single sample still keeps two threads busy while a batch runs one
-// lane per sample, with no partial accumulators to add up.  The lanes depend on the sizes
-// alone, so no result depends on the number of threads.
-constexpr Index kMaxLanes = 8;
-
 template <class T>
 using RowVec = Eigen::Matrix<T, 1, Eigen::Dynamic>;
+
+// A sample gets kLaneTarget / batch lanes of query blocks (at least 1, at most kMaxLanes), so
+// a single sample still keeps two threads busy while a batch runs one lane per sample, with
+// no partial accumulators to add up.  The lanes depend on the sizes alone, so no result
+// depends on the number of threads.
+constexpr Index kMaxLanes = 8;
 constexpr Index kLaneTarget = 2;
 
 // fn(task) for every task, on the pool when there is one.
@@ -79,6 +78,18 @@ void for_columns(ThreadPool* pool, Index cols, Index rows, Fn&& fn) {
 template <class T, class Fn>
 void for_columns(ThreadPool* pool, const Mat<T>& x, Fn&& fn) {
   for_columns(pool, x.cols(), x.rows(), fn);
+}
+
+// dst(:, b·n + j) = Σ_l acc[b·lanes + l](:, j), the lanes added in lane order, for each of the
+// batch samples (dst: rows × (batch·n)).
+template <class T, class Dst>
+void add_lanes(ThreadPool* pool, const std::vector<Mat<T>>& acc, int lanes, Index batch, Index n, Dst&& dst) {
+  for (Index b = 0; b < batch; ++b)
+    for_columns(pool, n, dst.rows(), [&](Index c0, Index w) {
+      auto out = dst.middleCols(b * n + c0, w);
+      out = acc[static_cast<std::size_t>(b * lanes)].middleCols(c0, w);
+      for (int l = 1; l < lanes; ++l) out += acc[static_cast<std::size_t>(b * lanes + l)].middleCols(c0, w);
+    });
 }
 
 }  // namespace
@@ -135,14 +146,7 @@ void OffsetAttention<T>::attend() {
   ThreadPool* pool = store_->pool();
   for (Index b = 0; b < batch_; ++b)
     colsum_.col(b) = partial_.middleCols(b * lanes, lanes).rowwise().sum().array() + T(kColumnEps);
-  if (lanes > 1) {  // x_r = Σ lanes, in lane order
-    for (Index b = 0; b < batch_; ++b)
-      for_columns(pool, n_, c, [&](Index c0, Index w) {
-        auto xr = xr_.middleCols(b * n_ + c0, w);
-        xr = lane_acc_[static_cast<std::size_t>(b * lanes)].middleCols(c0, w);
-        for (int l = 1; l < lanes; ++l) xr += lane_acc_[static_cast<std::size_t>(b * lanes + l)].middleCols(c0, w);
-      });
-  }
+  if (lanes > 1) add_lanes(pool, lane_acc_, lanes, batch_, n_, xr_);
   // x_r = (v · A) · diag(1/s) = v · Â, and h − x_r.  colsum_ (N × B) is s of column b·N + j.
   for_columns(pool, xr_, [&](Index c0, Index w) {
     auto xr = xr_.middleCols(c0, w);
@@ -215,14 +219,7 @@ void OffsetAttention<T>::attend_backward(const Mat<T>& dd) {
       matmul(nullptr, Op::kN, qb.middleCols(i0, w), Op::kN, d, dk, T(1), beta);  // C/4 × N
     }
   });
-  if (lanes > 1) {
-    for (Index b = 0; b < batch_; ++b)
-      for_columns(pool, n_, c4, [&](Index c0, Index w) {
-        auto dk = dk_all.middleCols(b * n_ + c0, w);
-        dk = lane_acc_[static_cast<std::size_t>(b * lanes)].middleCols(c0, w);
-        for (int l = 1; l < lanes; ++l) dk += lane_acc_[static_cast<std::size_t>(b * lanes + l)].middleCols(c0, w);
-      });
-  }
+  if (lanes > 1) add_lanes(pool, lane_acc_, lanes, batch_, n_, dk_all);
 }
 
 template <class T>
