@@ -1,7 +1,5 @@
 #include "core/models/pct_encoder.h"
 
-#include "core/nn/concat.h"
-
 namespace autorig::models {
 
 using nn::Activation;
@@ -25,11 +23,14 @@ template <class T>
 const Mat<T>& PctEncoder<T>::forward(const Mat<T>& points, Index batch, Mode mode) {
   n_ = points.cols() / batch;
   const Mat<T>& x0 = conv2_.forward(conv1_.forward(points, mode), mode);
-  const Mat<T>& x1 = sa_[0]->forward(x0, points, batch, mode);
-  const Mat<T>& x2 = sa_[1]->forward(x1, points, batch, mode);
-  const Mat<T>& x3 = sa_[2]->forward(x2, points, batch, mode);
-  const Mat<T>& x4 = sa_[3]->forward(x3, points, batch, mode);
-  nn::concat_rows<T>({&x1, &x2, &x3, &x4}, cat_);
+  // Each SA layer writes its output into its rows of the concatenation, where the next
+  // layer reads it: no copy into cat_ afterwards.
+  const Index c = embed_;
+  cat_.resize(4 * c, points.cols());
+  sa_[0]->forward_into(x0, points, batch, mode, cat_.topRows(c));
+  for (Index i = 1; i < 4; ++i)
+    sa_[static_cast<std::size_t>(i)]->forward_into(cat_.middleRows((i - 1) * c, c), points, batch,
+                                                   mode, cat_.middleRows(i * c, c));
   const Mat<T>& pooled =
       pool_.forward(conv_fuse_.forward(cat_, mode), n_, mode, store_->pool());  // fuse × B
   return head_.forward(pooled, mode);

@@ -225,7 +225,16 @@ void OffsetAttention<T>::attend_backward(const Mat<T>& dd) {
 template <class T>
 const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, Index batch,
                                           Mode mode) {
-  if (batch <= 0 || x.cols() % batch != 0 || xyz.cols() != x.cols())
+  y_.resize(x.rows(), x.cols());
+  forward_into(x, xyz, batch, mode, y_);
+  return y_;
+}
+
+template <class T>
+void OffsetAttention<T>::forward_into(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz,
+                                      Index batch, Mode mode, Eigen::Ref<Mat<T>> out) {
+  if (batch <= 0 || x.cols() % batch != 0 || xyz.cols() != x.cols() || out.rows() != x.rows() ||
+      out.cols() != x.cols())
     throw std::invalid_argument("SA_Layer: inconsistent batch/point counts");
   if (x.rows() != v_conv_.in())
     throw std::invalid_argument("SA_Layer: input has " + std::to_string(x.rows()) +
@@ -235,7 +244,7 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
   ThreadPool* pool = store_->pool();
   const Mat<T>& pos = xyz_proj_.forward(xyz);
   h_.resize(x.rows(), x.cols());
-  for_columns(pool, x, [&](Index c0, Index w) {
+  for_columns(pool, x.cols(), x.rows(), [&](Index c0, Index w) {
     h_.middleCols(c0, w) = x.middleCols(c0, w) + pos.middleCols(c0, w);
   });
   // q, k, v in one product: [q; k; v] = [Wq; Wk; Wv] · h + [0; 0; bv].
@@ -252,11 +261,9 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
   diff_.resize(h_.rows(), h_.cols());
   attend();
   const Mat<T>& r = trans_.forward(diff_, mode);
-  y_.resize(h_.rows(), h_.cols());
   for_columns(pool, h_, [&](Index c0, Index w) {
-    y_.middleCols(c0, w) = h_.middleCols(c0, w) + r.middleCols(c0, w);
+    out.middleCols(c0, w) = h_.middleCols(c0, w) + r.middleCols(c0, w);
   });
-  return y_;
 }
 
 template <class T>

@@ -34,6 +34,10 @@ class OffsetAttention {
   OffsetAttention(ParamStore<T>& store, const std::string& name, Index channels);
 
   const Mat<T>& forward(const Mat<T>& x, const Mat<T>& xyz, Index batch, Mode mode);
+  // The same, with the output written into `out` (C × (B·N): e.g. rows of the concatenation
+  // that follows the layers) instead of the layer's own buffer.
+  void forward_into(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz, Index batch, Mode mode,
+                    Eigen::Ref<Mat<T>> out);
   // dy: C × (B·N) → dx: C × (B·N).  (xyz is data: no gradient.)
   const Mat<T>& backward(const Mat<T>& dy);
   // x_r = v · Â of the last forward, C × (B·N) (the same in both modes: before the BN).

@@ -1,6 +1,5 @@
 #include "core/nn/point_transformer_last.h"
 
-#include "core/nn/concat.h"
 
 namespace autorig::nn {
 
@@ -19,11 +18,13 @@ template <class T>
 const Mat<T>& PointTransformerLast<T>::forward(const Mat<T>& x, const Mat<T>& xyz, Index batch,
                                                Mode mode) {
   h0_ = conv1_.forward(x, mode) + conv_pos_.forward(xyz);
-  const Mat<T>& x1 = sa_[0]->forward(h0_, xyz, batch, mode);
-  const Mat<T>& x2 = sa_[1]->forward(x1, xyz, batch, mode);
-  const Mat<T>& x3 = sa_[2]->forward(x2, xyz, batch, mode);
-  const Mat<T>& x4 = sa_[3]->forward(x3, xyz, batch, mode);
-  concat_rows<T>({&x1, &x2, &x3, &x4}, y_);
+  // Each SA layer writes its output into its rows of y_, where the next layer reads it.
+  const Index c = channels_;
+  y_.resize(4 * c, x.cols());
+  sa_[0]->forward_into(h0_, xyz, batch, mode, y_.topRows(c));
+  for (Index i = 1; i < 4; ++i)
+    sa_[static_cast<std::size_t>(i)]->forward_into(y_.middleRows((i - 1) * c, c), xyz, batch, mode,
+                                                   y_.middleRows(i * c, c));
   return y_;
 }
 
