@@ -8,7 +8,6 @@ template <class T>
 PctEncoder<T>::PctEncoder(nn::ParamStore<T>& store, const std::string& prefix,
                           const ModelConfig& c, nn::Rng* rng)
     : store_(&store),
-      embed_(c.embed),
       conv1_(store, prefix + ".conv1", prefix + ".bn1", 3, c.embed, false, Activation::kReLU),
       conv2_(store, prefix + ".conv2", prefix + ".bn2", c.embed, c.embed, false, Activation::kReLU),
       conv_fuse_(store, prefix + ".conv_fuse.0", prefix + ".conv_fuse.1", 4 * c.embed, c.fuse, false,
@@ -23,14 +22,7 @@ template <class T>
 const Mat<T>& PctEncoder<T>::forward(const Mat<T>& points, Index batch, Mode mode) {
   n_ = points.cols() / batch;
   const Mat<T>& x0 = conv2_.forward(conv1_.forward(points, mode), mode);
-  // Each SA layer writes its output into its rows of the concatenation, where the next
-  // layer reads it: no copy into cat_ afterwards.
-  const Index c = embed_;
-  cat_.resize(4 * c, points.cols());
-  sa_[0]->forward_into(x0, points, batch, mode, cat_.topRows(c));
-  for (Index i = 1; i < 4; ++i)
-    sa_[static_cast<std::size_t>(i)]->forward_into(cat_.middleRows((i - 1) * c, c), points, batch,
-                                                   mode, cat_.middleRows(i * c, c));
+  nn::forward_chain(sa_, x0, points, batch, mode, cat_);
   const Mat<T>& pooled =
       pool_.forward(conv_fuse_.forward(cat_, mode), n_, mode, store_->pool());  // fuse × B
   return head_.forward(pooled, mode);
@@ -39,11 +31,7 @@ const Mat<T>& PctEncoder<T>::forward(const Mat<T>& points, Index batch, Mode mod
 template <class T>
 void PctEncoder<T>::backward(const Mat<T>& dfeat) {
   const Mat<T>& dcat = conv_fuse_.backward(pool_.backward(head_.backward(dfeat)));
-  const Index c = embed_;
-  dx_ = dcat.middleRows(3 * c, c);
-  for (int i = 3; i >= 1; --i)
-    dx_ = sa_[static_cast<std::size_t>(i)]->backward(dx_) + dcat.middleRows((i - 1) * c, c);
-  conv1_.backward(conv2_.backward(sa_[0]->backward(dx_)), /*want_dx=*/false);
+  conv1_.backward(conv2_.backward(nn::backward_chain(sa_, dcat, dx_)), /*want_dx=*/false);
 }
 
 template class PctEncoder<float>;

@@ -22,7 +22,6 @@ class PctEncoder {
 
  private:
   nn::ParamStore<T>* store_;  // for its compute pool, set after construction
-  Index embed_;
   nn::ConvBnAct<T> conv1_, conv2_;
   std::array<std::unique_ptr<nn::OffsetAttention<T>>, 4> sa_;
   nn::ConvBnAct<T> conv_fuse_;

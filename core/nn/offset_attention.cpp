@@ -47,25 +47,19 @@ void for_tasks(ThreadPool* pool, int tasks, Fn&& fn) {
   }
 }
 
-// Softmax numerators of each row of e (w queries × N keys, in place), given the row maxima:
-// e = exp(e − row max), and inv_sum = 1 / Σ_j e (w values).  The division by the row sums is
-// left to the callers, who fold diag(inv_sum) into an operand w times smaller than e.  e is
-// column-major, so the pass runs down whole columns, vectorized across the queries.
-template <class T, class E>
-void softmax_numerators(E&& e, const Vec<T>& row_max, Vec<T>& inv_sum) {
-  inv_sum.setZero(e.rows());
-  for (Index j = 0; j < e.cols(); ++j) exp_shifted_accumulate(&e(0, j), row_max.data(), inv_sum.data(), e.rows());
-  inv_sum = inv_sum.cwiseInverse();
-}
-
-// e = q_Iᵀ k (w × N, the energies of queries I) with their row maxima from the product's
-// finish (no separate pass), then softmax_numerators.
+// e = q_Iᵀ k (w × N: the energies of queries I, in place), then the softmax numerators of
+// each row, e = exp(e − row max), with inv_sum = 1 / Σ_j e (w values).  The row maxima come
+// from the product's finish (no pass of their own); the division by the row sums is left to
+// the callers, who fold diag(inv_sum) into an operand w times smaller than e.  e is
+// column-major, so the exp pass runs down whole columns, vectorized across the queries.
 template <class T, class Q, class K, class E>
 void block_softmax_numerators(const Q& q_i, const K& k, E&& e, Vec<T>& row_max, Vec<T>& inv_sum) {
   row_max.setConstant(q_i.cols(), -std::numeric_limits<T>::infinity());
   matmul(nullptr, Op::kT, q_i, Op::kN, k, e, T(1), T(0),
          RowShiftAct<T>{nullptr, Activation::kNone, row_max.data()});
-  softmax_numerators<T>(e, row_max, inv_sum);
+  inv_sum.setZero(e.rows());
+  for (Index j = 0; j < e.cols(); ++j) exp_shifted_accumulate(&e(0, j), row_max.data(), inv_sum.data(), e.rows());
+  inv_sum = inv_sum.cwiseInverse();
 }
 
 // fn(first column, width) over parts of `cols` columns of `rows` values, on the pool
@@ -96,8 +90,7 @@ void add_lanes(ThreadPool* pool, const std::vector<Mat<T>>& acc, int lanes, Inde
 
 template <class T>
 int OffsetAttention<T>::lanes_per_sample() const {
-  const Index blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
-  return static_cast<int>(std::clamp<Index>(kLaneTarget / batch_, 1, std::min(blocks, kMaxLanes)));
+  return static_cast<int>(std::clamp<Index>(kLaneTarget / batch_, 1, std::min(query_blocks(), kMaxLanes)));
 }
 
 template <class T>
@@ -114,7 +107,7 @@ void OffsetAttention<T>::for_units(int units, Fn&& fn) {
 
 template <class T>
 void OffsetAttention<T>::attend() {
-  const Index c4 = q_conv_.out(), c = v_conv_.out(), blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
+  const Index c4 = q_conv_.out(), c = v_conv_.out(), blocks = query_blocks();
   const auto q = qkv_.topRows(c4);          // C/4 × (B·N)
   const auto k = qkv_.middleRows(c4, c4);  // C/4 × (B·N)
   const auto v = qkv_.bottomRows(c);       // C × (B·N)
@@ -157,7 +150,7 @@ void OffsetAttention<T>::attend() {
 
 template <class T>
 void OffsetAttention<T>::attend_backward(const Mat<T>& dd) {
-  const Index c4 = q_conv_.out(), c = v_conv_.out(), blocks = (n_ + kQueryBlock - 1) / kQueryBlock;
+  const Index c4 = q_conv_.out(), c = v_conv_.out(), blocks = query_blocks();
   const auto q = qkv_.topRows(c4);          // C/4 × (B·N)
   const auto k = qkv_.middleRows(c4, c4);  // C/4 × (B·N)
   const auto v = qkv_.bottomRows(c);       // C × (B·N)

@@ -20,6 +20,8 @@
 #include "core/nn/conv_bn_act.h"
 #include "core/nn/dense.h"
 
+#include <array>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -44,6 +46,7 @@ class OffsetAttention {
   const Mat<T>& attention_output() const { return xr_; }
 
  private:
+  Index query_blocks() const { return (n_ + kQueryBlock - 1) / kQueryBlock; }
   int lanes_per_sample() const;
   // fn(unit, scratch) for every unit (a lane of one sample's query blocks), spread over the
   // pool's threads, each thread with its own scratch.
@@ -82,5 +85,31 @@ class OffsetAttention {
   Mat<T> scaled_;             // C × (B·N): d x_r · diag(1/s)
   Vec<T> t_;                  // B·N: column j of scaled_ · column j of x_r
 };
+
+// A chain of SA layers whose outputs are concatenated (Point_Transformer_Last, the PCT
+// baseline's encoder):  x_i = sa_i(x_{i−1}, xyz),  out = [x_1; …; x_L]  (L·C × (B·N)).
+// Each layer writes into its rows of out, where the next one reads it.
+template <class T, std::size_t L>
+void forward_chain(std::array<std::unique_ptr<OffsetAttention<T>>, L>& sa, const Mat<T>& x0,
+                   const Mat<T>& xyz, Index batch, Mode mode, Mat<T>& out) {
+  const Index c = x0.rows();
+  out.resize(static_cast<Index>(L) * c, x0.cols());
+  sa[0]->forward_into(x0, xyz, batch, mode, out.topRows(c));
+  for (std::size_t i = 1; i < L; ++i)
+    sa[i]->forward_into(out.middleRows(Index(i - 1) * c, c), xyz, batch, mode,
+                        out.middleRows(Index(i) * c, c));
+}
+
+// dout: d[x_1; …; x_L] → d x_0 (sa_0's buffer).  x_i feeds both the concatenation and
+// sa_{i+1}: its gradient is the sum of the two.  dx: C × (B·N) of scratch.
+template <class T, std::size_t L>
+const Mat<T>& backward_chain(std::array<std::unique_ptr<OffsetAttention<T>>, L>& sa,
+                             const Mat<T>& dout, Mat<T>& dx) {
+  const Index c = dout.rows() / static_cast<Index>(L);
+  dx = dout.bottomRows(c);
+  for (std::size_t i = L - 1; i >= 1; --i)
+    dx = sa[i]->backward(dx) + dout.middleRows(Index(i - 1) * c, c);
+  return sa[0]->backward(dx);
+}
 
 }  // namespace autorig::nn

@@ -22,7 +22,6 @@ class PointTransformerLast {
   const Mat<T>& backward(const Mat<T>& dy);
 
  private:
-  Index channels_;
   ConvBnAct<T> conv1_;
   Dense<T> conv_pos_;
   std::array<std::unique_ptr<OffsetAttention<T>>, 4> sa_;
