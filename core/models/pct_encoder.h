@@ -4,8 +4,8 @@
 #pragma once
 
 #include "core/models/blocks.h"
+#include "core/nn/conv_bn_act_max.h"
 #include "core/nn/offset_attention.h"
-#include "core/nn/pooling.h"
 
 #include <array>
 #include <memory>
@@ -21,11 +21,9 @@ class PctEncoder {
   void backward(const Mat<T>& dfeat);                                    // points are data
 
  private:
-  nn::ParamStore<T>* store_;  // for its compute pool, set after construction
   nn::ConvBnAct<T> conv1_, conv2_;
   std::array<std::unique_ptr<nn::OffsetAttention<T>>, 4> sa_;
-  nn::ConvBnAct<T> conv_fuse_;
-  nn::MaxPoolGroups<T> pool_;
+  nn::ConvBnActMax<T> fuse_max_;  // conv_fuse and the max over points
   GlobalHead<T> head_;
   Index n_ = 0;
   Mat<T> cat_, dx_;

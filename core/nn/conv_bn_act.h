@@ -21,7 +21,12 @@ class ConvBnAct {
   const Mat<T>& forward(const Mat<T>& x, Mode mode);
   // dy: out × M → dx: in × M (empty when want_dx is false).
   const Mat<T>& backward(const Mat<T>& dy, bool want_dx = true);
+  // Inference only: the maxima of the output over groups of `group` consecutive columns,
+  // out × (M / group), taken in the GEMM's finish, so the output itself is never stored
+  // (output() is then undefined until the next forward; a backward recomputes it).
+  const Mat<T>& forward_group_max(const Mat<T>& x, Index group);
   const Mat<T>& output() const { return *y_; }
+  ThreadPool* pool() const { return conv_.pool(); }
 
  private:
   Dense<T> conv_;
@@ -32,7 +37,8 @@ class ConvBnAct {
   // such a forward (tests only) first recomputes the unfolded path.
   const Mat<T>* x_ = nullptr;
   bool folded_ = false;
-  Mat<T> folded_w_, folded_y_;
+  void fold();  // folded_w_, shift_ (and folded_ = true) from the current parameters
+  Mat<T> folded_w_, folded_y_, group_max_;
   Vec<T> scale_, shift_;
   Mat<T> dpre_;
 };

@@ -81,8 +81,11 @@ void finish_slab(const RowShiftAct<T>& f, Index m, Index n, T* c, Index ldc) {
   if (f.act == Activation::kReLU) y = y.cwiseMax(T(0));
   if (f.act == Activation::kLeakyReLU) y = y.cwiseMax(T(kLeakySlope) * y);
   if (f.row_max != nullptr) {
-    Eigen::Map<Vec<T>> mx(f.row_max, m);
-    for (Index j = 0; j < n; ++j) mx = mx.cwiseMax(y.col(j));
+    const Index group = f.max_group > 0 ? f.max_group : n;
+    for (Index j = 0; j < n; ++j) {
+      Eigen::Map<Vec<T>> mx(f.row_max + (j / group) * f.max_ld, m);
+      mx = mx.cwiseMax(y.col(j));
+    }
   }
 }
 
@@ -107,6 +110,10 @@ void gemm_impl(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, T 
                Index lda, const T* b, Index ldb, T beta, T* c, Index ldc,
                const RowShiftAct<T>& finish) {
   if (m < 0 || n < 0 || k < 0) throw std::invalid_argument("gemm: negative dimension");
+  if (finish.max_group > 0 && (finish.row_max == nullptr || n % finish.max_group != 0 || finish.max_ld < m))
+    throw std::invalid_argument("gemm: grouped row maxima need row_max, n a multiple of max_group and max_ld >= m");
+  if (finish.c_is_scratch && finish.row_max == nullptr)
+    throw std::invalid_argument("gemm: a scratch C needs row_max, the only output");
   if (m == 0 || n == 0) return;
   const int threads = pool ? pool->threads() : 1;
   if (threads == 1 || 2.0 * double(m) * double(n) * double(k) < kParallelFlops ||
@@ -116,16 +123,20 @@ void gemm_impl(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, T 
   }
   // Split C into column slabs (or row slabs when C is tall and narrow); each thread runs
   // the sequential kernel on its slab, so the split never changes what a slab computes.
-  // (Row maxima want whole rows in one slab: they split by rows.)
-  const bool by_columns = finish.row_max == nullptr && (n >= m || n >= 64 * threads);
+  // (Row maxima want whole rows, or whole groups of columns, in one slab.)
+  const Index groups = finish.max_group > 0 ? n / finish.max_group : 1;
+  const bool by_columns = finish.row_max == nullptr ? n >= m || n >= 64 * threads : groups >= threads;
   const Index extent = by_columns ? n : m;
-  const Index step = (extent + threads - 1) / threads;
+  const Index unit = finish.max_group > 0 && by_columns ? finish.max_group : 1;  // slab edges fall on it
+  const Index step = ((extent / unit + threads - 1) / threads) * unit;
   pool->run(threads, [&](int t) {
     const Index lo = t * step, hi = std::min(extent, lo + step);
     if (lo >= hi) return;
     if (by_columns) {
       const T* bs = op_b == Op::kN ? b + lo * ldb : b + lo;
-      sequential(op_a, op_b, m, hi - lo, k, alpha, a, lda, bs, ldb, beta, c + lo * ldc, ldc, finish);
+      RowShiftAct<T> cols = finish;
+      if (cols.row_max != nullptr) cols.row_max += (lo / unit) * cols.max_ld;
+      sequential(op_a, op_b, m, hi - lo, k, alpha, a, lda, bs, ldb, beta, c + lo * ldc, ldc, cols);
     } else {
       const T* as = op_a == Op::kN ? a + lo : a + lo * lda;
       RowShiftAct<T> rows = finish;

@@ -22,13 +22,21 @@ const char* float_gemm_kernel();
 //   c = act(c + shift[i])
 // done by the thread that computed the slab, while it is in cache (a bias, or a folded
 // BatchNorm's shift, and the activation that follows it).
-// With row_max set, every row's maximum of the finished C is also max-ed into row_max[i]
-// (the caller initializes it; a softmax over rows needs it before its exp pass).
+// With row_max set, the row maxima of the finished C are also max-ed into row_max (the
+// caller initializes it; a softmax over rows needs them before its exp pass):
+//   max_group == 0: row_max[i] over all n columns (m values);
+//   max_group  > 0: row_max[i + g·max_ld] over the columns [g·max_group, (g+1)·max_group)
+//                   (m × n/max_group; a max over each sample's points).
+// c_is_scratch says only row_max is wanted: C's contents afterwards are unspecified, and
+// the AVX-512 kernel does not store C at all when the depth fits one block (k ≤ 512).
 template <class T>
 struct RowShiftAct {
   const T* shift = nullptr;  // m values; nullptr: no shift
   Activation act = Activation::kNone;
-  T* row_max = nullptr;      // m values; nullptr: not wanted
+  T* row_max = nullptr;      // nullptr: not wanted
+  Index max_group = 0;       // columns per maximum; 0: all n
+  Index max_ld = 0;          // leading dimension of row_max when max_group > 0
+  bool c_is_scratch = false;
   bool active() const { return shift != nullptr || act != Activation::kNone || row_max != nullptr; }
 };
 

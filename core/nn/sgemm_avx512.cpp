@@ -20,6 +20,9 @@ constexpr int kNr = 12;       // micro-tile columns: 24 accumulators + 2 A + 1 B
 constexpr Index kKc = 384;    // depth of a packed block: a B micro-panel (18 KiB) stays in L1
 constexpr Index kMc = 256;    // rows of the packed A block (384 KiB, in the 1 MiB L2)
 constexpr Index kNc = 3072;   // columns of the packed B panel (4.5 MiB, L3)
+// A scratch C up to this depth is computed in one depth block, so no partial sum is stored
+// (the B micro-panel, 24 KiB at 512, still fits L1).
+constexpr Index kScratchKc = 512;
 static_assert(kMc % kMr == 0 && kNc % kNr == 0);
 
 // Per-thread packing buffers, 64-byte aligned, grown on demand and kept.
@@ -175,6 +178,16 @@ struct TileStore {
   bool beta_zero;  // C is written, never read
   bool finish;
   Activation act;
+  bool store;      // false: the finished C is not written (a scratch C in one depth block)
+};
+
+// Where a tile's row maxima go (RowShiftAct::row_max): out is the tile's first row in
+// column 0 of row_max, col0 the tile's first column in the call's C.
+struct TileMax {
+  float* out;   // nullptr: not wanted
+  Index group;  // columns per maximum
+  Index ld;
+  Index col0;
 };
 
 // r = act(r + shift) for one zmm of a tile column (shift: that zmm's 16 rows, masked).
@@ -192,7 +205,7 @@ inline __m512 finish_vector(__m512 r, __m512 shift, Activation act) {
 // through a wide register, a store-to-load forwarding stall on every call.)
 template <class BStrip>
 void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, float* c, Index ldc,
-                  Index mr, Index nr, const TileStore& st, const float* shift, float* row_max) {
+                  Index mr, Index nr, const TileStore& st, const float* shift, const TileMax& tm) {
   BStrip bs = strip;
   __m512 lo[kNr], hi[kNr];
 #pragma GCC unroll 12
@@ -221,8 +234,19 @@ void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, flo
   const __m512 va = _mm512_set1_ps(st.alpha), vb = _mm512_set1_ps(st.beta);
   const bool finish = st.finish;
   __m512 s0 = _mm512_setzero_ps(), s1 = _mm512_setzero_ps();
-  const bool want_max = finish && row_max != nullptr;
-  __m512 mx0 = _mm512_set1_ps(-std::numeric_limits<float>::infinity()), mx1 = mx0;
+  const bool want_max = finish && tm.out != nullptr;
+  const __m512 neg_inf = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
+  __m512 mx0 = neg_inf, mx1 = neg_inf;
+  Index g = 0, next_group = kNr;  // the group of the tile's column 0; the column where the next begins
+  if (want_max) {
+    g = tm.col0 / tm.group;
+    next_group = (g + 1) * tm.group - tm.col0;
+  }
+  const auto flush_max = [&] {
+    float* out = tm.out + g * tm.ld;
+    _mm512_mask_storeu_ps(out, m0, _mm512_max_ps(mx0, _mm512_maskz_loadu_ps(m0, out)));
+    _mm512_mask_storeu_ps(out + 16, m1, _mm512_max_ps(mx1, _mm512_maskz_loadu_ps(m1, out + 16)));
+  };
   if (finish && shift != nullptr) {
     s0 = _mm512_maskz_loadu_ps(m0, shift);
     s1 = _mm512_maskz_loadu_ps(m1, shift + 16);
@@ -240,17 +264,22 @@ void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, flo
       r0 = finish_vector(r0, s0, st.act);
       r1 = finish_vector(r1, s1, st.act);
     }
-    _mm512_mask_storeu_ps(cj, m0, r0);
-    _mm512_mask_storeu_ps(cj + 16, m1, r1);
+    if (st.store) {
+      _mm512_mask_storeu_ps(cj, m0, r0);
+      _mm512_mask_storeu_ps(cj + 16, m1, r1);
+    }
     if (want_max) {
+      if (j == next_group) {  // a group ends inside the tile
+        flush_max();
+        mx0 = mx1 = neg_inf;
+        ++g;
+        next_group += tm.group;
+      }
       mx0 = _mm512_max_ps(mx0, r0);
       mx1 = _mm512_max_ps(mx1, r1);
     }
   }
-  if (want_max) {
-    _mm512_mask_storeu_ps(row_max, m0, _mm512_max_ps(mx0, _mm512_maskz_loadu_ps(m0, row_max)));
-    _mm512_mask_storeu_ps(row_max + 16, m1, _mm512_max_ps(mx1, _mm512_maskz_loadu_ps(m1, row_max + 16)));
-  }
+  if (want_max) flush_max();
 }
 
 void scale_c(Index m, Index n, float beta, float* c, Index ldc) {
@@ -263,13 +292,17 @@ void scale_c(Index m, Index n, float beta, float* c, Index ldc) {
 
 // The finish alone, for a product with nothing to add (k == 0 or alpha == 0).
 void finish_c(Index m, Index n, const RowShiftAct<float>& f, float* c, Index ldc) {
+  const Index group = f.max_group > 0 ? f.max_group : n;
   for (Index j = 0; j < n; ++j)
     for (Index i = 0; i < m; ++i) {
       float& x = c[i + j * ldc];
       if (f.shift != nullptr) x += f.shift[i];
       if (f.act == Activation::kReLU) x = std::max(x, 0.0f);
       if (f.act == Activation::kLeakyReLU) x = std::max(x, float(kLeakySlope) * x);
-      if (f.row_max != nullptr) f.row_max[i] = std::max(f.row_max[i], x);
+      if (f.row_max != nullptr) {
+        float& mx = f.row_max[i + (j / group) * f.max_ld];
+        mx = std::max(mx, x);
+      }
     }
 }
 
@@ -286,23 +319,28 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
     if (finish.active()) finish_c(m, n, finish, c, ldc);
     return;
   }
+  // A scratch C that fits one depth block is never stored; B's panel then keeps its size.
+  const bool store = !(finish.c_is_scratch && k <= kScratchKc);
+  const Index kc_step = store ? kKc : k;
+  const Index nc_step = store ? kNc : std::max<Index>(kNr, kNc * kKc / kc_step / kNr * kNr);
+  const Index group = finish.max_group > 0 ? finish.max_group : n;
   thread_local PackBuffer a_buf, b_buf;
-  const Index kc_max = std::min(k, kKc);
+  const Index kc_max = std::min(k, kc_step);
   float* ap = a_buf.get(static_cast<std::size_t>(kc_max * kMc));
-  float* bp = b_buf.get(static_cast<std::size_t>(kc_max * kNc));
+  float* bp = b_buf.get(static_cast<std::size_t>(kc_max * nc_step));
   // Where element (i, p) of op(A) and (p, j) of op(B) live.
   const auto a_at = [&](Index i, Index p) { return op_a == Op::kN ? a + i + p * lda : a + p + i * lda; };
   const auto b_at = [&](Index p, Index j) { return op_b == Op::kN ? b + p + j * ldb : b + j + p * ldb; };
-  for (Index jc = 0; jc < n; jc += kNc) {
-    const Index nc = std::min(kNc, n - jc);
+  for (Index jc = 0; jc < n; jc += nc_step) {
+    const Index nc = std::min(nc_step, n - jc);
     // Full 12-column strips of B are read in place when A is one block (so each strip is
     // read once); the rest is packed.
     const Index direct = m <= kMc ? nc - nc % kNr : 0;
-    for (Index pc = 0; pc < k; pc += kKc) {
-      const Index kc = std::min(kKc, k - pc);
+    for (Index pc = 0; pc < k; pc += kc_step) {
+      const Index kc = std::min(kc_step, k - pc);
       const bool first = pc == 0, last = pc + kc == k;
       const TileStore st{alpha, first ? beta : 1.0f, first && beta == 0.0f,
-                         last && finish.active(), finish.act};
+                         last && finish.active(), finish.act, store};
       if (direct < nc) pack_b(op_b, b_at(pc, jc + direct), ldb, kc, nc - direct, bp);
       for (Index ic = 0; ic < m; ic += kMc) {
         const Index mc = std::min(kMc, m - ic);
@@ -315,16 +353,17 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
             const Index mr = std::min<Index>(kMr, mc - ir);
             const float* b0 = b_at(pc, jc + jr);
             const float* shift = finish.shift != nullptr ? finish.shift + ic + ir : nullptr;
-            float* row_max = finish.row_max != nullptr ? finish.row_max + ic + ir : nullptr;
+            const TileMax tm{finish.row_max != nullptr ? finish.row_max + ic + ir : nullptr, group,
+                             finish.max_ld, jc + jr};
             if (jr < direct && op_b == Op::kN) {
               const ColumnsB strip{b0, b0 + 4 * ldb, b0 + 8 * ldb, ldb, 3 * ldb};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, row_max);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, tm);
             } else if (jr < direct) {
               const RowsB strip{b0, ldb};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, row_max);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, tm);
             } else {
               const PackedB strip{bp + ((jr - direct) / kNr) * kc * kNr};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, row_max);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, tm);
             }
           }
         }

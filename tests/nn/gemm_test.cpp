@@ -10,6 +10,8 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace autorig::nn {
@@ -206,6 +208,62 @@ TEST(Gemm, FinishTakesTheRowMaximaOfTheFinishedC) {
         }
       }
     }
+}
+
+// Maxima per group of columns (a max over each sample's points) with a scratch C: groups
+// that end inside a micro-tile (50, and 7 < 12 columns), one depth block (k ≤ 512: C is
+// then never stored) or several (k = 600), and the pool (which splits by whole groups, or
+// by rows when there are fewer groups than threads).
+TEST(Gemm, FinishTakesGroupedRowMaximaWithAScratchC) {
+  ThreadPool pool(2);
+  std::mt19937 rng(7);
+  struct Grouped {
+    Case c;
+    Index group;
+  };
+  for (const Grouped& g : {Grouped{{Op::kN, Op::kN, 45, 150, 100, 45, 100, 45, 1.0f, 0.0f}, 50},
+                           Grouped{{Op::kT, Op::kN, 70, 148, 600, 600, 600, 70, 1.0f, 0.0f}, 37},
+                           Grouped{{Op::kN, Op::kT, 33, 14, 20, 33, 14, 33, 1.0f, 0.0f}, 7},
+                           Grouped{{Op::kN, Op::kN, 64, 90, 512, 64, 512, 64, 1.0f, 0.0f}, 90}})
+    for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
+      const Case& t = g.c;
+      Operands o = random_operands(t, rng);
+      const std::vector<float> want = reference(t, o);
+      const Index groups = t.n / g.group, ld = t.m + 2;
+      std::vector<float> row_max(static_cast<std::size_t>(ld * groups), -std::numeric_limits<float>::infinity());
+      const std::vector<float> c_before = o.c;
+      gemm(p, t.op_a, t.op_b, t.m, t.n, t.k, t.alpha, o.a.data(), t.lda, o.b.data(), t.ldb, t.beta,
+           o.c.data(), t.ldc,
+           {.act = Activation::kLeakyReLU, .row_max = row_max.data(), .max_group = g.group,
+            .max_ld = ld, .c_is_scratch = true});
+      for (Index q = 0; q < groups; ++q)
+        for (Index i = 0; i < ld; ++i) {
+          const float got = row_max[static_cast<std::size_t>(i + q * ld)];
+          if (i >= t.m) {
+            EXPECT_EQ(got, -std::numeric_limits<float>::infinity()) << "padding row " << i << " written";
+            continue;
+          }
+          double expected = -1e30;
+          for (Index j = q * g.group; j < (q + 1) * g.group; ++j) {
+            const double x = want[static_cast<std::size_t>(i + j * t.ldc)];
+            expected = std::max(expected, std::max(x, 0.2 * x));
+          }
+          EXPECT_NEAR(got, expected, 1e-5 * (1.0 + double(t.k))) << "row " << i << ", group " << q;
+        }
+      if (float_gemm_kernel() == std::string("avx512-packed-32x12") && t.k <= 512) {
+        EXPECT_EQ(o.c, c_before) << "a scratch C in one depth block is never stored";
+      }
+    }
+}
+
+TEST(Gemm, GroupedRowMaximaNeedWholeGroups) {
+  std::vector<float> a(4, 1.0f), b(10, 1.0f), c(20), row_max(8);
+  EXPECT_THROW(gemm(nullptr, Op::kN, Op::kN, 2, 10, 1, 1.0f, a.data(), 2, b.data(), 1, 0.0f, c.data(), 2,
+                    {.row_max = row_max.data(), .max_group = 4, .max_ld = 2}),
+               std::invalid_argument);
+  EXPECT_THROW(gemm(nullptr, Op::kN, Op::kN, 2, 10, 1, 1.0f, a.data(), 2, b.data(), 1, 0.0f, c.data(), 2,
+                    {.c_is_scratch = true}),
+               std::invalid_argument);
 }
 
 TEST(Gemm, DoubleMatchesADoubleLoop) {

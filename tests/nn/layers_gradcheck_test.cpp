@@ -3,6 +3,7 @@
 #include "core/nn/activation.h"
 #include "core/nn/batchnorm.h"
 #include "core/nn/conv_bn_act.h"
+#include "core/nn/conv_bn_act_max.h"
 #include "core/nn/dense.h"
 #include "core/nn/fused_local_op.h"
 #include "core/nn/grouping.h"
@@ -86,6 +87,16 @@ TEST_P(Modes, ConvBnActivations) {
     check_layer(store, x, [&]() -> const M& { return block.forward(x, mode); },
                 [&](const M& r) { return &block.backward(r); }, "conv_bn_act");
   }
+}
+
+TEST_P(Modes, ConvBnActMax) {  // inference: the maxima taken in the GEMM finish
+  ParamStore<double> store;
+  ConvBnActMax<double> block(store, "conv", "bn", 3, 6, true, Activation::kLeakyReLU);
+  store.finalize(4);
+  M x = random_matrix(3, 12, 5);
+  const Mode mode = GetParam();
+  check_layer(store, x, [&]() -> const M& { return block.forward(x, 4, mode); },
+              [&](const M& r) { return &block.backward(r); }, "conv_bn_act_max");
 }
 
 TEST_P(Modes, MaxPoolGroups) {

@@ -2,6 +2,7 @@
 #include "core/nn/activation.h"
 #include "core/nn/thread_pool.h"
 #include "core/nn/batchnorm.h"
+#include "core/nn/conv_bn_act_max.h"
 #include "core/nn/exp_shifted.h"
 #include "core/nn/grouping.h"
 #include "core/nn/param_store.h"
@@ -13,6 +14,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <stdexcept>
 #include <tuple>
 
 namespace autorig::nn {
@@ -199,6 +201,53 @@ TEST(MaxPoolGroups, RoutesGradientToTheFirstMaximum) {
   expected << 0, 10, 0, 0, 0, 20;
   EXPECT_EQ(dx, expected);
   EXPECT_THROW(pool.forward(x, 4), std::invalid_argument);
+}
+
+// The fused inference path (maxima in the GEMM finish, the activation never stored)
+// against the stored activation max-pooled, in float on the engine's kernel: depth 200
+// (one depth block) and 600 (several), groups of 50 columns that end inside micro-tiles,
+// with and without the pool.  A backward after it routes like the unfused path.
+TEST(ConvBnActMax, InferenceTakesTheMaximaOfTheActivationItNeverStores) {
+  ThreadPool pool(2);
+  for (Index in : {200, 600})
+    for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
+      ParamStore<float> store;
+      ConvBnActMax<float> fused(store, "conv", "bn", in, 70, false, Activation::kLeakyReLU);
+      store.finalize(3);
+      store.set_pool(p);
+      store.buffer(0).setRandom();                                 // running mean
+      store.buffer(1) = store.buffer(1).array().abs() + 0.5f;      // running var
+      ParamStore<float> ref_store;
+      ConvBnAct<float> conv(ref_store, "conv", "bn", in, 70, false, Activation::kLeakyReLU);
+      MaxPoolGroups<float> max_pool;
+      ref_store.finalize(3);
+      ref_store.set_pool(p);
+      std::copy(store.values(), store.values() + store.size(), ref_store.values());
+      ref_store.buffer(0) = store.buffer(0);
+      ref_store.buffer(1) = store.buffer(1);
+      const Mat<float> x = Mat<float>::Random(in, 150);
+
+      const Mat<float> got = fused.forward(x, 50, Mode::kInfer);  // 70 × 3
+      const Mat<float> want = max_pool.forward(conv.forward(x, Mode::kInfer), 50, Mode::kInfer, p);
+      ASSERT_EQ(got.rows(), 70);
+      ASSERT_EQ(got.cols(), 3);
+      EXPECT_LT((got - want).cwiseAbs().maxCoeff(), 1e-4f * (1.0f + want.cwiseAbs().maxCoeff()));
+
+      const Mat<float> dy = Mat<float>::Random(70, 3);
+      store.zero_grad();
+      ref_store.zero_grad();
+      const Mat<float> dx = fused.backward(dy);
+      const Mat<float> dx_want = conv.backward(max_pool.backward(dy));
+      EXPECT_EQ(dx, dx_want) << "in " << in;
+      EXPECT_TRUE(std::equal(store.grads(), store.grads() + store.size(), ref_store.grads()));
+    }
+}
+
+TEST(ConvBnActMax, RejectsColumnsThatDoNotSplitIntoGroups) {
+  ParamStore<float> store;
+  ConvBnActMax<float> fused(store, "conv", "bn", 4, 3, false, Activation::kReLU);
+  store.finalize(1);
+  EXPECT_THROW(fused.forward(Mat<float>::Zero(4, 10), 4, Mode::kInfer), std::invalid_argument);
 }
 
 TEST(Activation, ReluAndLeakyRelu) {
