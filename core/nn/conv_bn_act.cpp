@@ -1,6 +1,7 @@
 #include "core/nn/conv_bn_act.h"
 
 #include "core/nn/gemm.h"
+#include "core/nn/thread_pool.h"
 
 #include <limits>
 #include <stdexcept>
@@ -47,6 +48,28 @@ const Mat<T>& ConvBnAct<T>::forward(const Mat<T>& x, Mode mode) {
 }
 
 template <class T>
+void ConvBnAct<T>::forward_residual(const Mat<T>& x, const Eigen::Ref<const Mat<T>>& residual, Mode mode,
+                                    Eigen::Ref<Mat<T>> out) {
+  const Index rows = conv_.out(), cols = x.cols();
+  if (residual.rows() != rows || residual.cols() != cols || out.rows() != rows || out.cols() != cols)
+    throw std::invalid_argument("ConvBnAct: the residual and the output must be " + std::to_string(rows) +
+                                " × " + std::to_string(cols));
+  if (!(bn_ && mode == Mode::kInfer)) {
+    const Mat<T>& y = forward(x, mode);
+    for_ranges(conv_.pool(), cols, rows, [&](std::int64_t c0, std::int64_t c1) {
+      out.middleCols(c0, c1 - c0) = y.middleCols(c0, c1 - c0) + residual.middleCols(c0, c1 - c0);
+    });
+    return;
+  }
+  x_ = &x;
+  fold();
+  gemm(conv_.pool(), Op::kN, Op::kN, rows, cols, x.rows(), T(1), folded_w_.data(), folded_w_.outerStride(),
+       x.data(), x.outerStride(), T(0), out.data(), out.outerStride(),
+       RowShiftAct<T>{.shift = shift_.data(), .act = act_, .add = residual.data(), .add_ld = residual.outerStride()});
+  y_ = nullptr;
+}
+
+template <class T>
 const Mat<T>& ConvBnAct<T>::forward_group_max(const Mat<T>& x, Index group) {
   if (group <= 0 || x.cols() % group != 0)
     throw std::invalid_argument("ConvBnAct: " + std::to_string(x.cols()) +
@@ -59,7 +82,7 @@ const Mat<T>& ConvBnAct<T>::forward_group_max(const Mat<T>& x, Index group) {
   matmul(conv_.pool(), Op::kN, folded_w_, Op::kN, x, folded_y_, T(1), T(0),
          RowShiftAct<T>{.shift = shift_.data(), .act = act_, .row_max = group_max_.data(),
                         .max_group = group, .max_ld = out, .c_is_scratch = true});
-  y_ = &folded_y_;
+  y_ = nullptr;
   return group_max_;
 }
 

@@ -21,6 +21,11 @@ class ConvBnAct {
   const Mat<T>& forward(const Mat<T>& x, Mode mode);
   // dy: out × M → dx: in × M (empty when want_dx is false).
   const Mat<T>& backward(const Mat<T>& dy, bool want_dx = true);
+  // out = act(BN(W·x [+ b])) + residual (out × M; out may be a block of a larger matrix).
+  // Inference adds the residual in the GEMM's finish and never stores the block's own
+  // output (output() is then undefined; a backward recomputes it); training adds it after.
+  void forward_residual(const Mat<T>& x, const Eigen::Ref<const Mat<T>>& residual, Mode mode,
+                        Eigen::Ref<Mat<T>> out);
   // Inference only: the maxima of the output over groups of `group` consecutive columns,
   // out × (M / group), taken in the GEMM's finish, so the output itself is never stored
   // (output() is then undefined until the next forward; a backward recomputes it).

@@ -3,6 +3,7 @@
 #include "core/nn/gemm.h"
 
 #include <stdexcept>
+#include <string>
 
 namespace autorig::nn {
 
@@ -21,6 +22,20 @@ Mat<T>& Dense<T>::forward(const Mat<T>& x) {
   x_ = &x;
   const T* bias = has_bias_ ? store_->value(b_).data() : nullptr;
   matmul(store_->pool(), Op::kN, store_->value(w_), Op::kN, x, y_, T(1), T(0), RowShiftAct<T>{bias});
+  return y_;
+}
+
+template <class T>
+Mat<T>& Dense<T>::forward(const Mat<T>& x, const Eigen::Ref<const Mat<T>>& residual) {
+  if (x.rows() != in_ || residual.rows() != out_ || residual.cols() != x.cols())
+    throw std::invalid_argument("Dense: input " + std::to_string(x.rows()) + " × " + std::to_string(x.cols()) +
+                                " or residual " + std::to_string(residual.rows()) + " × " +
+                                std::to_string(residual.cols()) + " does not fit " + std::to_string(out_) +
+                                " × " + std::to_string(in_));
+  x_ = &x;
+  const T* bias = has_bias_ ? store_->value(b_).data() : nullptr;
+  matmul(store_->pool(), Op::kN, store_->value(w_), Op::kN, x, y_, T(1), T(0),
+         RowShiftAct<T>{.shift = bias, .add = residual.data(), .add_ld = residual.outerStride()});
   return y_;
 }
 

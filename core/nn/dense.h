@@ -17,6 +17,9 @@ class Dense {
   // Keeps a pointer to x for backward: x must stay alive and unchanged until then.
   // Returns the layer's own output buffer (callers may apply an activation in place).
   Mat<T>& forward(const Mat<T>& x);
+  // y = W·x + b + residual (out × M), the residual added in the GEMM's finish.  Its
+  // gradient is dy itself: backward is unchanged.
+  Mat<T>& forward(const Mat<T>& x, const Eigen::Ref<const Mat<T>>& residual);
   // dy: out × M.  Accumulates dW += dy·xᵀ, db += Σ_cols dy; returns dx = Wᵀ·dy (in × M),
   // or an empty matrix when want_dx is false (the input is data, not a variable).
   const Mat<T>& backward(const Mat<T>& dy, bool want_dx = true);

@@ -80,6 +80,7 @@ void finish_slab(const RowShiftAct<T>& f, Index m, Index n, T* c, Index ldc) {
   if (f.shift != nullptr) y.colwise() += Eigen::Map<const Vec<T>>(f.shift, m);
   if (f.act == Activation::kReLU) y = y.cwiseMax(T(0));
   if (f.act == Activation::kLeakyReLU) y = y.cwiseMax(T(kLeakySlope) * y);
+  if (f.add != nullptr) y += Eigen::Map<const Mat<T>, 0, Eigen::OuterStride<>>(f.add, m, n, Eigen::OuterStride<>(f.add_ld));
   if (f.row_max != nullptr) {
     const Index group = f.max_group > 0 ? f.max_group : n;
     for (Index j = 0; j < n; ++j) {
@@ -114,6 +115,7 @@ void gemm_impl(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, T 
     throw std::invalid_argument("gemm: grouped row maxima need row_max, n a multiple of max_group and max_ld >= m");
   if (finish.c_is_scratch && finish.row_max == nullptr)
     throw std::invalid_argument("gemm: a scratch C needs row_max, the only output");
+  if (finish.add != nullptr && finish.add_ld < m) throw std::invalid_argument("gemm: add_ld < m");
   if (m == 0 || n == 0) return;
   const int threads = pool ? pool->threads() : 1;
   if (threads == 1 || 2.0 * double(m) * double(n) * double(k) < kParallelFlops ||
@@ -136,12 +138,14 @@ void gemm_impl(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, T 
       const T* bs = op_b == Op::kN ? b + lo * ldb : b + lo;
       RowShiftAct<T> cols = finish;
       if (cols.row_max != nullptr) cols.row_max += (lo / unit) * cols.max_ld;
+      if (cols.add != nullptr) cols.add += lo * cols.add_ld;
       sequential(op_a, op_b, m, hi - lo, k, alpha, a, lda, bs, ldb, beta, c + lo * ldc, ldc, cols);
     } else {
       const T* as = op_a == Op::kN ? a + lo : a + lo * lda;
       RowShiftAct<T> rows = finish;
       if (rows.shift != nullptr) rows.shift += lo;
       if (rows.row_max != nullptr) rows.row_max += lo;
+      if (rows.add != nullptr) rows.add += lo;
       sequential(op_a, op_b, hi - lo, n, k, alpha, as, lda, b, ldb, beta, c + lo, ldc, rows);
     }
   });

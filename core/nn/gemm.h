@@ -18,10 +18,10 @@ enum class Op { kN, kT };
 // What runs a float slab: "avx512-packed-32x12" or "eigen-sequential" (for reports).
 const char* float_gemm_kernel();
 
-// A finish applied to every element of C after the product, by row i:
-//   c = act(c + shift[i])
+// A finish applied to every element of C after the product, by row i and column j:
+//   c = act(c + shift[i]) + add(i, j)
 // done by the thread that computed the slab, while it is in cache (a bias, or a folded
-// BatchNorm's shift, and the activation that follows it).
+// BatchNorm's shift, the activation that follows it, and a residual added after it).
 // With row_max set, the row maxima of the finished C are also max-ed into row_max (the
 // caller initializes it; a softmax over rows needs them before its exp pass):
 //   max_group == 0: row_max[i] over all n columns (m values);
@@ -37,7 +37,11 @@ struct RowShiftAct {
   Index max_group = 0;       // columns per maximum; 0: all n
   Index max_ld = 0;          // leading dimension of row_max when max_group > 0
   bool c_is_scratch = false;
-  bool active() const { return shift != nullptr || act != Activation::kNone || row_max != nullptr; }
+  const T* add = nullptr;    // m × n, leading dimension add_ld; nullptr: nothing added
+  Index add_ld = 0;
+  bool active() const {
+    return shift != nullptr || act != Activation::kNone || row_max != nullptr || add != nullptr;
+  }
 };
 
 // pool == nullptr runs on the calling thread.

@@ -144,7 +144,7 @@ void OffsetAttention<T>::attend() {
   for_columns(pool, xr_, [&](Index c0, Index w) {
     auto xr = xr_.middleCols(c0, w);
     xr.array().rowwise() /= Eigen::Map<const RowVec<T>>(colsum_.data() + c0, w).array();
-    diff_.middleCols(c0, w) = h_.middleCols(c0, w) - xr;
+    diff_.middleCols(c0, w) = h().middleCols(c0, w) - xr;
   });
 }
 
@@ -235,11 +235,7 @@ void OffsetAttention<T>::forward_into(const Eigen::Ref<const Mat<T>>& x, const M
   batch_ = batch;
   n_ = x.cols() / batch;
   ThreadPool* pool = store_->pool();
-  const Mat<T>& pos = xyz_proj_.forward(xyz);
-  h_.resize(x.rows(), x.cols());
-  for_columns(pool, x.cols(), x.rows(), [&](Index c0, Index w) {
-    h_.middleCols(c0, w) = x.middleCols(c0, w) + pos.middleCols(c0, w);
-  });
+  const Mat<T>& h = xyz_proj_.forward(xyz, x);  // x + xyz_proj(xyz), the sum in the product's finish
   // q, k, v in one product: [q; k; v] = [Wq; Wk; Wv] · h + [0; 0; bv].
   const Index c = x.rows(), c4 = q_conv_.out();
   w_qkv_.resize(2 * c4 + c, c);
@@ -248,15 +244,12 @@ void OffsetAttention<T>::forward_into(const Eigen::Ref<const Mat<T>>& x, const M
   w_qkv_.bottomRows(c) = v_conv_.weight();
   b_qkv_.setZero(2 * c4 + c);
   b_qkv_.tail(c) = v_conv_.bias().col(0);
-  matmul(pool, Op::kN, w_qkv_, Op::kN, h_, qkv_, T(1), T(0), RowShiftAct<T>{b_qkv_.data()});
+  matmul(pool, Op::kN, w_qkv_, Op::kN, h, qkv_, T(1), T(0), RowShiftAct<T>{b_qkv_.data()});
   colsum_.resize(n_, batch);
-  xr_.resize(h_.rows(), h_.cols());
-  diff_.resize(h_.rows(), h_.cols());
+  xr_.resize(h.rows(), h.cols());
+  diff_.resize(h.rows(), h.cols());
   attend();
-  const Mat<T>& r = trans_.forward(diff_, mode);
-  for_columns(pool, h_, [&](Index c0, Index w) {
-    out.middleCols(c0, w) = h_.middleCols(c0, w) + r.middleCols(c0, w);
-  });
+  trans_.forward_residual(diff_, h, mode, out);  // h + ReLU(BN(trans_conv(h − x_r)))
 }
 
 template <class T>
@@ -270,8 +263,8 @@ const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
   attend_backward(dd);
   // The three projections' gradients in one product each:
   //   d[Wq; Wk; Wv] = [dq; dk; dv] · hᵀ,   dh += [Wq; Wk; Wv]ᵀ · [dq; dk; dv].
-  const Index c = h_.rows(), c4 = q_conv_.out();
-  matmul(pool, Op::kN, dqkv_, Op::kT, h_, dw_qkv_);
+  const Index c = dy.rows(), c4 = q_conv_.out();
+  matmul(pool, Op::kN, dqkv_, Op::kT, h(), dw_qkv_);
   q_conv_.weight_grad() += dw_qkv_.topRows(c4);
   k_conv_.weight_grad() += dw_qkv_.middleRows(c4, c4);
   v_conv_.weight_grad() += dw_qkv_.bottomRows(c);

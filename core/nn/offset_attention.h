@@ -52,6 +52,7 @@ class OffsetAttention {
   // pool's threads, each thread with its own scratch.
   template <class Fn>
   void for_units(int units, Fn&& fn);
+  const Mat<T>& h() const { return xyz_proj_.output(); }  // x + xyz_proj(xyz), C × (B·N)
   void attend();                           // xr_, colsum_, diff_ from qkv_
   void attend_backward(const Mat<T>& dd);  // dqkv_; dd = d(h − x_r)
 
@@ -68,7 +69,6 @@ class OffsetAttention {
   Dense<T> q_conv_, k_conv_, v_conv_;  // their parameters, applied as one stacked product
   ConvBnAct<T> trans_;  // ReLU(BN(trans_conv(·))): "trans_conv" and "after_norm"
   Index batch_ = 0, n_ = 0;
-  Mat<T> h_;                  // C × (B·N)
   Mat<T> w_qkv_;              // (C/4 + C/4 + C) × C: [Wq; Wk; Wv], copied at every forward
   Vec<T> b_qkv_;              // C/4 + C/4 + C: [0; 0; bv]
   Mat<T> qkv_;                // (C/4 + C/4 + C) × (B·N): [q; k; v]

@@ -179,6 +179,7 @@ struct TileStore {
   bool finish;
   Activation act;
   bool store;      // false: the finished C is not written (a scratch C in one depth block)
+  Index add_ld;    // of the residual added in the finish
 };
 
 // Where a tile's row maxima go (RowShiftAct::row_max): out is the tile's first row in
@@ -205,7 +206,8 @@ inline __m512 finish_vector(__m512 r, __m512 shift, Activation act) {
 // through a wide register, a store-to-load forwarding stall on every call.)
 template <class BStrip>
 void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, float* c, Index ldc,
-                  Index mr, Index nr, const TileStore& st, const float* shift, const TileMax& tm) {
+                  Index mr, Index nr, const TileStore& st, const float* shift, const float* add,
+                  const TileMax& tm) {
   BStrip bs = strip;
   __m512 lo[kNr], hi[kNr];
 #pragma GCC unroll 12
@@ -214,6 +216,10 @@ void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, flo
     if (j < nr) {  // the tile's two lines per column, wanted at the end
       _mm_prefetch(reinterpret_cast<const char*>(c + j * ldc), _MM_HINT_T0);
       _mm_prefetch(reinterpret_cast<const char*>(c + j * ldc + 16), _MM_HINT_T0);
+      if (add != nullptr && st.finish) {
+        _mm_prefetch(reinterpret_cast<const char*>(add + j * st.add_ld), _MM_HINT_T0);
+        _mm_prefetch(reinterpret_cast<const char*>(add + j * st.add_ld + 16), _MM_HINT_T0);
+      }
     }
   }
 #pragma GCC unroll 2
@@ -263,6 +269,10 @@ void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, flo
     if (finish) {
       r0 = finish_vector(r0, s0, st.act);
       r1 = finish_vector(r1, s1, st.act);
+      if (add != nullptr) {
+        r0 = _mm512_add_ps(r0, _mm512_maskz_loadu_ps(m0, add + j * st.add_ld));
+        r1 = _mm512_add_ps(r1, _mm512_maskz_loadu_ps(m1, add + j * st.add_ld + 16));
+      }
     }
     if (st.store) {
       _mm512_mask_storeu_ps(cj, m0, r0);
@@ -299,6 +309,7 @@ void finish_c(Index m, Index n, const RowShiftAct<float>& f, float* c, Index ldc
       if (f.shift != nullptr) x += f.shift[i];
       if (f.act == Activation::kReLU) x = std::max(x, 0.0f);
       if (f.act == Activation::kLeakyReLU) x = std::max(x, float(kLeakySlope) * x);
+      if (f.add != nullptr) x += f.add[i + j * f.add_ld];
       if (f.row_max != nullptr) {
         float& mx = f.row_max[i + (j / group) * f.max_ld];
         mx = std::max(mx, x);
@@ -340,7 +351,7 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
       const Index kc = std::min(kc_step, k - pc);
       const bool first = pc == 0, last = pc + kc == k;
       const TileStore st{alpha, first ? beta : 1.0f, first && beta == 0.0f,
-                         last && finish.active(), finish.act, store};
+                         last && finish.active(), finish.act, store, finish.add_ld};
       if (direct < nc) pack_b(op_b, b_at(pc, jc + direct), ldb, kc, nc - direct, bp);
       for (Index ic = 0; ic < m; ic += kMc) {
         const Index mc = std::min(kMc, m - ic);
@@ -353,17 +364,18 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
             const Index mr = std::min<Index>(kMr, mc - ir);
             const float* b0 = b_at(pc, jc + jr);
             const float* shift = finish.shift != nullptr ? finish.shift + ic + ir : nullptr;
+            const float* add = finish.add != nullptr ? finish.add + ic + ir + (jc + jr) * finish.add_ld : nullptr;
             const TileMax tm{finish.row_max != nullptr ? finish.row_max + ic + ir : nullptr, group,
                              finish.max_ld, jc + jr};
             if (jr < direct && op_b == Op::kN) {
               const ColumnsB strip{b0, b0 + 4 * ldb, b0 + 8 * ldb, ldb, 3 * ldb};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, tm);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, add, tm);
             } else if (jr < direct) {
               const RowsB strip{b0, ldb};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, tm);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, add, tm);
             } else {
               const PackedB strip{bp + ((jr - direct) / kNr) * kc * kNr};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, tm);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, add, tm);
             }
           }
         }

@@ -89,6 +89,21 @@ TEST_P(Modes, ConvBnActivations) {
   }
 }
 
+TEST_P(Modes, ConvBnActResidual) {  // inference: the residual added in the GEMM finish
+  ParamStore<double> store;
+  ConvBnAct<double> block(store, "conv", "bn", 3, 6, true, Activation::kReLU);
+  store.finalize(4);
+  M x = random_matrix(3, 10, 5), out = M::Zero(8, 10);  // the block writes rows 2..7
+  const M residual = random_matrix(6, 10, 7);
+  const Mode mode = GetParam();
+  check_layer(store, x,
+              [&]() -> const M& {
+                block.forward_residual(x, residual, mode, out.bottomRows(6));
+                return out;
+              },
+              [&](const M& r) { return &block.backward(r.bottomRows(6)); }, "conv_bn_act_residual");
+}
+
 TEST_P(Modes, ConvBnActMax) {  // inference: the maxima taken in the GEMM finish
   ParamStore<double> store;
   ConvBnActMax<double> block(store, "conv", "bn", 3, 6, true, Activation::kLeakyReLU);
