@@ -133,6 +133,17 @@ void pack_b(Op op, const float* b, Index ldb, Index kc, Index nc, float* dst) {
   }
 }
 
+// Whether a strip's 12 columns, ld floats apart, start in enough distinct L1 sets (64 sets
+// of 64-byte lines) that reading them in place does not evict itself: at most 6 in one set
+// (a leading dimension of 1024 floats puts all 12 in one set: 1024³ loses 10 % in place).
+bool columns_spread_in_l1(Index ld) {
+  constexpr Index kSets = 64, kLine = 64, kMaxPerSet = 6;
+  Index per_set[kSets] = {};
+  for (Index j = 0; j < kNr; ++j)
+    if (++per_set[(j * ld * Index(sizeof(float)) / kLine) % kSets] > kMaxPerSet) return false;
+  return true;
+}
+
 // Where a micro-kernel reads its B strip: a packed strip (row p = 12 values), or B in
 // place, which saves copying a B that is read once anyway: for op(B) = B its 12 columns
 // (column j at b + j·ldb, contiguous in depth), for op(B) = Bᵀ its rows (depth p at
@@ -345,8 +356,10 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
   for (Index jc = 0; jc < n; jc += nc_step) {
     const Index nc = std::min(nc_step, n - jc);
     // Full 12-column strips of B are read in place when A is one block (so each strip is
-    // read once); the rest is packed.
-    const Index direct = m <= kMc ? nc - nc % kNr : 0;
+    // read once), or when op(B) = B and its columns sit well in L1 (the packed panel would
+    // be read once per A block too: packing is then a transposing pass for nothing; +8 %
+    // on conv_fuse's 1024 × 16384 × 512).  The rest is packed.
+    const Index direct = m <= kMc || (op_b == Op::kN && columns_spread_in_l1(ldb)) ? nc - nc % kNr : 0;
     for (Index pc = 0; pc < k; pc += kc_step) {
       const Index kc = std::min(kc_step, k - pc);
       const bool first = pc == 0, last = pc + kc == k;

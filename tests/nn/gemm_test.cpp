@@ -117,6 +117,15 @@ TEST(Gemm, MatchesADoubleLoopAcrossThePackedBlocks) {
         run(nullptr, t, o);
         expect_matches(t, o.c, want);
       }
+  // With A over one block, op(B) = B is read in place, except with a leading dimension of
+  // 1024 floats (its columns would share one L1 set), which is packed: both paths.
+  for (Index ldb : {Index(1024), Index(1030)}) {
+    const Case t{Op::kN, Op::kN, 300, 40, 50, 300, ldb, 300, 1.0f, 0.0f};
+    Operands o = random_operands(t, rng);
+    const auto want = reference(t, o);
+    run(nullptr, t, o);
+    expect_matches(t, o.c, want);
+  }
 }
 
 TEST(Gemm, BetaZeroNeverReadsC) {
