@@ -27,7 +27,6 @@ void ConvBnAct<T>::fold() {
   }
   folded_w_ = scale_.asDiagonal() * conv_.weight();
   if (conv_.has_bias()) shift_ += scale_.cwiseProduct(conv_.bias().col(0));
-  folded_ = true;
 }
 
 template <class T>
@@ -36,6 +35,7 @@ const Mat<T>& ConvBnAct<T>::forward(const Mat<T>& x, Mode mode) {
   folded_ = false;
   if (bn_ && mode == Mode::kInfer) {
     fold();
+    folded_ = true;
     matmul(conv_.pool(), Op::kN, folded_w_, Op::kN, x, folded_y_, T(1), T(0),
            RowShiftAct<T>{shift_.data(), act_});
     y_ = &folded_y_;
@@ -63,6 +63,7 @@ void ConvBnAct<T>::forward_residual(const Mat<T>& x, const Eigen::Ref<const Mat<
   }
   x_ = &x;
   fold();
+  folded_ = true;
   gemm(conv_.pool(), Op::kN, Op::kN, rows, cols, x.rows(), T(1), folded_w_.data(), folded_w_.outerStride(),
        x.data(), x.outerStride(), T(0), out.data(), out.outerStride(),
        RowShiftAct<T>{.shift = shift_.data(), .act = act_, .add = residual.data(), .add_ld = residual.outerStride()});
@@ -76,6 +77,7 @@ const Mat<T>& ConvBnAct<T>::forward_group_max(const Mat<T>& x, Index group) {
                                 " columns do not split into groups of " + std::to_string(group));
   x_ = &x;
   fold();
+  folded_ = true;
   const Index out = folded_w_.rows();
   group_max_.setConstant(out, x.cols() / group, -std::numeric_limits<T>::infinity());
   folded_y_.resize(out, x.cols());  // scratch; the AVX-512 kernel does not even touch it

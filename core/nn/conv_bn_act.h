@@ -33,6 +33,18 @@ class ConvBnAct {
   const Mat<T>& output() const { return *y_; }
   ThreadPool* pool() const { return conv_.pool(); }
 
+  // The inference block as one product and its finish, act(W'·x + b') with the BN folded
+  // in, for callers that run the product themselves (by sample).  Valid until the next call.
+  struct Folded {
+    const Mat<T>& weight;  // out × in
+    const Vec<T>& shift;   // out
+    Activation act;
+  };
+  Folded folded_inference() {
+    fold();
+    return {folded_w_, shift_, act_};
+  }
+
  private:
   Dense<T> conv_;
   std::unique_ptr<BatchNorm<T>> bn_;
@@ -42,7 +54,7 @@ class ConvBnAct {
   // such a forward (tests only) first recomputes the unfolded path.
   const Mat<T>* x_ = nullptr;
   bool folded_ = false;
-  void fold();  // folded_w_, shift_ (and folded_ = true) from the current parameters
+  void fold();  // folded_w_, shift_ from the current parameters
   Mat<T> folded_w_, folded_y_, group_max_;
   Vec<T> scale_, shift_;
   Mat<T> dpre_;

@@ -106,6 +106,25 @@ void OffsetAttention<T>::for_units(int units, Fn&& fn) {
 }
 
 template <class T>
+void OffsetAttention<T>::attend_blocks(const Eigen::Ref<const Mat<T>>& q, const Eigen::Ref<const Mat<T>>& k,
+                                       const Eigen::Ref<const Mat<T>>& v, Index first, Index end,
+                                       Eigen::Ref<Mat<T>> out, Eigen::Ref<Vec<T>> colsum, Scratch& sc) {
+  colsum.setZero();
+  sc.block.resize(kQueryBlock, n_);
+  sc.scaled.resize(v.rows(), kQueryBlock);
+  for (Index blk = first; blk < end; ++blk) {
+    const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
+    auto e = sc.block.topRows(w);                                   // w × N: queries × keys
+    block_softmax_numerators<T>(q.middleCols(i0, w), k, e, sc.row_max, sc.inv_sum);  // A_I = diag(inv_sum) · e
+    auto vs = sc.scaled.leftCols(w);
+    vs.noalias() = v.middleCols(i0, w) * sc.inv_sum.asDiagonal();  // C × w
+    const T beta = blk == first ? T(0) : T(1);
+    matmul(nullptr, Op::kN, vs, Op::kN, e, out, T(1), beta);  // += v_I · A_I  (C × N)
+    colsum.noalias() += e.transpose() * sc.inv_sum;           // += Σ_{i∈I} A(i,j)
+  }
+}
+
+template <class T>
 void OffsetAttention<T>::attend() {
   const Index c4 = q_conv_.out(), c = v_conv_.out(), blocks = query_blocks();
   const auto q = qkv_.topRows(c4);          // C/4 × (B·N)
@@ -117,24 +136,10 @@ void OffsetAttention<T>::attend() {
   for (Mat<T>& acc : lane_acc_) acc.resize(c, n_);
   for_units(units, [&](int u, Scratch& sc) {
     const Index b = u / lanes, lane = u % lanes;
-    const auto qb = q.middleCols(b * n_, n_), kb = k.middleCols(b * n_, n_), vb = v.middleCols(b * n_, n_);
     Eigen::Ref<Mat<T>> out = lanes > 1 ? Eigen::Ref<Mat<T>>(lane_acc_[static_cast<std::size_t>(u)])
                                        : Eigen::Ref<Mat<T>>(xr_.middleCols(b * n_, n_));  // C × N
-    auto colsum = partial_.col(u);
-    colsum.setZero();
-    sc.block.resize(kQueryBlock, n_);
-    sc.scaled.resize(c, kQueryBlock);
-    const Index first_block = blocks * lane / lanes;
-    for (Index blk = first_block; blk < blocks * (lane + 1) / lanes; ++blk) {
-      const Index i0 = blk * kQueryBlock, w = std::min(kQueryBlock, n_ - i0);
-      auto e = sc.block.topRows(w);                                   // w × N: queries × keys
-      block_softmax_numerators<T>(qb.middleCols(i0, w), kb, e, sc.row_max, sc.inv_sum);  // A_I = diag(inv_sum) · e
-      auto vs = sc.scaled.leftCols(w);
-      vs.noalias() = vb.middleCols(i0, w) * sc.inv_sum.asDiagonal();  // C × w
-      const T beta = blk == first_block ? T(0) : T(1);
-      matmul(nullptr, Op::kN, vs, Op::kN, e, out, T(1), beta);  // += v_I · A_I  (C × N)
-      colsum.noalias() += e.transpose() * sc.inv_sum;           // += Σ_{i∈I} A(i,j)
-    }
+    attend_blocks(q.middleCols(b * n_, n_), k.middleCols(b * n_, n_), v.middleCols(b * n_, n_),
+                  blocks * lane / lanes, blocks * (lane + 1) / lanes, out, partial_.col(u), sc);
   });
   ThreadPool* pool = store_->pool();
   for (Index b = 0; b < batch_; ++b)
@@ -224,28 +229,45 @@ const Mat<T>& OffsetAttention<T>::forward(const Mat<T>& x, const Mat<T>& xyz, In
 }
 
 template <class T>
-void OffsetAttention<T>::forward_into(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz,
-                                      Index batch, Mode mode, Eigen::Ref<Mat<T>> out) {
-  if (batch <= 0 || x.cols() % batch != 0 || xyz.cols() != x.cols() || out.rows() != x.rows() ||
-      out.cols() != x.cols())
-    throw std::invalid_argument("SA_Layer: inconsistent batch/point counts");
-  if (x.rows() != v_conv_.in())
-    throw std::invalid_argument("SA_Layer: input has " + std::to_string(x.rows()) +
-                                " channels, expected " + std::to_string(v_conv_.in()));
-  batch_ = batch;
-  n_ = x.cols() / batch;
-  ThreadPool* pool = store_->pool();
-  const Mat<T>& h = xyz_proj_.forward(xyz, x);  // x + xyz_proj(xyz), the sum in the product's finish
-  // q, k, v in one product: [q; k; v] = [Wq; Wk; Wv] · h + [0; 0; bv].
-  const Index c = x.rows(), c4 = q_conv_.out();
+void OffsetAttention<T>::stack_qkv_weights() {
+  // [q; k; v] = [Wq; Wk; Wv] · h + [0; 0; bv]
+  const Index c = v_conv_.in(), c4 = q_conv_.out();
   w_qkv_.resize(2 * c4 + c, c);
   w_qkv_.topRows(c4) = q_conv_.weight();
   w_qkv_.middleRows(c4, c4) = k_conv_.weight();
   w_qkv_.bottomRows(c) = v_conv_.weight();
   b_qkv_.setZero(2 * c4 + c);
   b_qkv_.tail(c) = v_conv_.bias().col(0);
-  matmul(pool, Op::kN, w_qkv_, Op::kN, h, qkv_, T(1), T(0), RowShiftAct<T>{b_qkv_.data()});
-  colsum_.resize(n_, batch);
+}
+
+template <class T>
+void OffsetAttention<T>::forward_into(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz,
+                                      Index batch, Mode mode, Eigen::Ref<Mat<T>> out) {
+  if (batch <= 0 || x.cols() % batch != 0 || xyz.rows() != 3 || xyz.cols() != x.cols() ||
+      out.rows() != x.rows() || out.cols() != x.cols())
+    throw std::invalid_argument("SA_Layer: inconsistent batch/point counts");
+  if (x.rows() != v_conv_.in())
+    throw std::invalid_argument("SA_Layer: input has " + std::to_string(x.rows()) +
+                                " channels, expected " + std::to_string(v_conv_.in()));
+  batch_ = batch;
+  n_ = x.cols() / batch;
+  x_in_.emplace(x.data(), x.rows(), x.cols(), Eigen::OuterStride<>(x.outerStride()));
+  xyz_in_ = &xyz;
+  stack_qkv_weights();
+  by_sample_ = mode == Mode::kInfer && lanes_per_sample() == 1;
+  if (by_sample_) {
+    infer_by_sample(x, xyz, out);
+  } else {
+    forward_batched(x, xyz, mode, out);
+  }
+}
+
+template <class T>
+void OffsetAttention<T>::forward_batched(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz, Mode mode,
+                                         Eigen::Ref<Mat<T>> out) {
+  const Mat<T>& h = xyz_proj_.forward(xyz, x);  // x + xyz_proj(xyz), the sum in the product's finish
+  matmul(store_->pool(), Op::kN, w_qkv_, Op::kN, h, qkv_, T(1), T(0), RowShiftAct<T>{b_qkv_.data()});
+  colsum_.resize(n_, batch_);
   xr_.resize(h.rows(), h.cols());
   diff_.resize(h.rows(), h.cols());
   attend();
@@ -253,7 +275,51 @@ void OffsetAttention<T>::forward_into(const Eigen::Ref<const Mat<T>>& x, const M
 }
 
 template <class T>
+void OffsetAttention<T>::infer_by_sample(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz,
+                                         Eigen::Ref<Mat<T>> out) {
+  const Index c = x.rows(), c4 = q_conv_.out(), blocks = query_blocks();
+  const auto trans = trans_.folded_inference();  // act(W'·d + b')
+  const auto w_pos = xyz_proj_.weight();          // C × 3
+  partial_.resize(n_, batch_);
+  for_units(static_cast<int>(batch_), [&](int b, Scratch& sc) {
+    const Index col0 = b * n_;
+    sc.h.resize(c, n_);
+    sc.qkv.resize(w_qkv_.rows(), n_);
+    sc.diff.resize(c, n_);
+    // h = x + xyz_proj(xyz);  [q; k; v] = [Wq; Wk; Wv] · h + [0; 0; bv]
+    gemm(nullptr, Op::kN, Op::kN, c, n_, 3, T(1), w_pos.data(), w_pos.outerStride(), xyz.data() + col0 * xyz.outerStride(), xyz.outerStride(),
+         T(0), sc.h.data(), c, RowShiftAct<T>{.add = x.data() + col0 * x.outerStride(), .add_ld = x.outerStride()});
+    matmul(nullptr, Op::kN, w_qkv_, Op::kN, sc.h, sc.qkv, T(1), T(0), RowShiftAct<T>{b_qkv_.data()});
+    auto colsum = partial_.col(b);
+    attend_blocks(sc.qkv.topRows(c4), sc.qkv.middleRows(c4, c4), sc.qkv.bottomRows(c), 0, blocks, sc.diff,
+                  colsum, sc);
+    colsum.array() += T(kColumnEps);
+    // h − x_r with x_r = (v · A) · diag(1/s), in place; then h + ReLU(W'·(h − x_r) + b')
+    sc.diff.array().rowwise() /= colsum.transpose().array();
+    sc.diff = sc.h - sc.diff;
+    gemm(nullptr, Op::kN, Op::kN, c, n_, c, T(1), trans.weight.data(), trans.weight.outerStride(),
+         sc.diff.data(), c, T(0), out.data() + col0 * out.outerStride(), out.outerStride(),
+         RowShiftAct<T>{.shift = trans.shift.data(), .act = trans.act, .add = sc.h.data(), .add_ld = c});
+  });
+}
+
+template <class T>
+void OffsetAttention<T>::restore_batched() {
+  if (!by_sample_) return;
+  recomputed_.resize(x_in_->rows(), x_in_->cols());
+  forward_batched(*x_in_, *xyz_in_, Mode::kInfer, recomputed_);
+  by_sample_ = false;
+}
+
+template <class T>
+const Mat<T>& OffsetAttention<T>::attention_output() {
+  restore_batched();
+  return xr_;
+}
+
+template <class T>
 const Mat<T>& OffsetAttention<T>::backward(const Mat<T>& dy) {
+  restore_batched();
   ThreadPool* pool = store_->pool();
   const Mat<T>& dd = trans_.backward(dy);  // d(h − x_r)
   dh_.resize(dy.rows(), dy.cols());

@@ -15,6 +15,12 @@
 // B maps of N × N floats between the passes (256 MiB for pct-baseline at batch 16).  A block is
 // query-major (queries × keys), so the softmax over keys runs down columns, vectorized across
 // the queries, and the products read it in place.
+//
+// Inference of a batch (one lane per sample) runs by sample: each thread takes whole samples
+// through the layer (h, q/k/v, the attention, trans_conv with its BN folded, the residual) on
+// its own scratch, so no C × (B·N) intermediate goes through memory between the steps and the
+// pool joins once.  The operations are those of the batched path, which a backward after it
+// reruns (its caches are batched).
 #pragma once
 
 #include "core/nn/conv_bn_act.h"
@@ -22,6 +28,7 @@
 
 #include <array>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -43,7 +50,8 @@ class OffsetAttention {
   // dy: C × (B·N) → dx: C × (B·N).  (xyz is data: no gradient.)
   const Mat<T>& backward(const Mat<T>& dy);
   // x_r = v · Â of the last forward, C × (B·N) (the same in both modes: before the BN).
-  const Mat<T>& attention_output() const { return xr_; }
+  // Inference by sample keeps none: it is then recomputed.
+  const Mat<T>& attention_output();
 
  private:
   Index query_blocks() const { return (n_ + kQueryBlock - 1) / kQueryBlock; }
@@ -53,6 +61,16 @@ class OffsetAttention {
   template <class Fn>
   void for_units(int units, Fn&& fn);
   const Mat<T>& h() const { return xyz_proj_.output(); }  // x + xyz_proj(xyz), C × (B·N)
+  void stack_qkv_weights();                // w_qkv_, b_qkv_ from the three convs
+  void forward_batched(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz, Mode mode, Eigen::Ref<Mat<T>> out);
+  void infer_by_sample(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz, Eigen::Ref<Mat<T>> out);
+  void restore_batched();                  // the batched caches after an inference by sample
+  struct Scratch;
+  // Blocks [first, end) of one sample's queries: out (C × N) = (or, with accumulate, +=)
+  // Σ v_I · A_I, colsum (N) += Σ_{i∈I} A(i,j).  q, k: C/4 × N, v: C × N.
+  void attend_blocks(const Eigen::Ref<const Mat<T>>& q, const Eigen::Ref<const Mat<T>>& k,
+                     const Eigen::Ref<const Mat<T>>& v, Index first, Index end, Eigen::Ref<Mat<T>> out,
+                     Eigen::Ref<Vec<T>> colsum, Scratch& sc);
   void attend();                           // xr_, colsum_, diff_ from qkv_
   void attend_backward(const Mat<T>& dd);  // dqkv_; dd = d(h − x_r)
 
@@ -62,6 +80,7 @@ class OffsetAttention {
     Mat<T> grad;              // kQueryBlock × N: backward, dA then dE
     Mat<T> scaled;            // C × kQueryBlock: v_I · diag(1/Σ)
     Vec<T> row_max, inv_sum;  // w
+    Mat<T> h, qkv, diff;      // inference by sample: h, [q; k; v], x_r then h − x_r (· × N)
   };
 
   ParamStore<T>* store_;
@@ -69,6 +88,10 @@ class OffsetAttention {
   Dense<T> q_conv_, k_conv_, v_conv_;  // their parameters, applied as one stacked product
   ConvBnAct<T> trans_;  // ReLU(BN(trans_conv(·))): "trans_conv" and "after_norm"
   Index batch_ = 0, n_ = 0;
+  bool by_sample_ = false;  // the last forward ran by sample: the batched caches are stale
+  std::optional<Eigen::Map<const Mat<T>, 0, Eigen::OuterStride<>>> x_in_;  // its input, for a
+  const Mat<T>* xyz_in_ = nullptr;                                         // recomputation
+  Mat<T> recomputed_;
   Mat<T> w_qkv_;              // (C/4 + C/4 + C) × C: [Wq; Wk; Wv], copied at every forward
   Vec<T> b_qkv_;              // C/4 + C/4 + C: [0; 0; bv]
   Mat<T> qkv_;                // (C/4 + C/4 + C) × (B·N): [q; k; v]

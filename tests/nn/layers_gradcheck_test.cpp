@@ -186,14 +186,17 @@ TEST_P(Modes, OffsetAttentionOnAPoolEqualsOneThread) {
   }
 }
 
+// A parameter (or, with buffer, a BN running statistic) of the layer "sa".
+M sa_tensor(const ParamStore<double>& store, const std::string& name, bool buffer = false) {
+  const TensorSpec* t = buffer ? store.find_buffer("sa." + name) : store.find_param("sa." + name);
+  if (t == nullptr) throw std::logic_error("no tensor sa." + name);
+  return Eigen::Map<const M>((buffer ? store.buffers() : store.values()) + t->offset, t->rows, t->cols);
+}
+
 // x_r = v · Â written out whole, from the layer's own parameters: the reference for the
 // streamed blocks.  x: C × (B·N), xyz: 3 × (B·N) → C × (B·N).
 M dense_attention_output(const ParamStore<double>& store, const M& x, const M& xyz, Index batch) {
-  auto param = [&](const std::string& name) -> M {
-    const TensorSpec* t = store.find_param("sa." + name);
-    if (t == nullptr) throw std::logic_error("no parameter sa." + name);
-    return Eigen::Map<const M>(store.values() + t->offset, t->rows, t->cols);
-  };
+  auto param = [&](const std::string& name) { return sa_tensor(store, name); };
   const M h = x + param("xyz_proj.weight") * xyz;
   const M q = param("q_conv.weight") * h, k = param("k_conv.weight") * h;
   const M v = (param("v_conv.weight") * h).colwise() + param("v_conv.bias").col(0);
@@ -211,10 +214,25 @@ M dense_attention_output(const ParamStore<double>& store, const M& x, const M& x
   return xr;
 }
 
+// The layer's inference output from the dense x_r: h + ReLU(BN(trans_conv(h − x_r))) with
+// the running statistics.
+M dense_inference_output(const ParamStore<double>& store, const M& x, const M& xyz, Index batch) {
+  const M h = x + sa_tensor(store, "xyz_proj.weight") * xyz;
+  const M z = (sa_tensor(store, "trans_conv.weight") * (h - dense_attention_output(store, x, xyz, batch)))
+                  .colwise() + sa_tensor(store, "trans_conv.bias").col(0);
+  const Eigen::ArrayXd scale = sa_tensor(store, "after_norm.weight").col(0).array() /
+                               (sa_tensor(store, "after_norm.running_var", true).col(0).array() + 1e-5).sqrt();
+  const Eigen::ArrayXd shift = sa_tensor(store, "after_norm.bias").col(0).array() -
+                               scale * sa_tensor(store, "after_norm.running_mean", true).col(0).array();
+  const M bn = ((z.array().colwise() * scale).colwise() + shift).matrix();
+  return h + bn.cwiseMax(0.0);
+}
+
 // The attention runs in blocks of 128 queries without an N × N map.  600 columns as one
 // sample make 5 blocks in two lanes; as two samples of 300, two full blocks and a partial one
-// each, one lane per sample.  Both modes must compute the dense formula, on one thread and on
-// two, and the pool must not change a bit.
+// each, one lane per sample (and inference then runs by sample).  Both modes must compute the
+// dense formula, x_r and the layer's inference output, on one thread and on two, and the pool
+// must not change a bit.
 TEST(OffsetAttentionBlocks, MatchTheDenseFormula) {
   ThreadPool pool(2);
   const M x = random_matrix(8, 600, 12);
@@ -226,8 +244,14 @@ TEST(OffsetAttentionBlocks, MatchTheDenseFormula) {
       OffsetAttention<double> sa(store, "sa", 8);
       store.finalize(11);
       store.set_pool(p);
+      store.buffers()[0] = 0.3;  // running statistics away from the initial 0 and 1
+      store.buffers()[store.buffer_size() - 1] = 2.0;
       const M expected = dense_attention_output(store, x, xyz, batch);
+      const M expected_out = dense_inference_output(store, x, xyz, batch);
       ASSERT_GT(expected.cwiseAbs().maxCoeff(), 0);
+      const M out = sa.forward(x, xyz, batch, Mode::kInfer);
+      EXPECT_LT((out - expected_out).cwiseAbs().maxCoeff(), 1e-12)
+          << (p ? "pool" : "one thread") << ", batch " << batch;
       for (Mode mode : {Mode::kTrain, Mode::kInfer}) {
         sa.forward(x, xyz, batch, mode);
         EXPECT_LT((sa.attention_output() - expected).cwiseAbs().maxCoeff(), 1e-12)
