@@ -1,12 +1,13 @@
 #include "core/nn/offset_attention.h"
 
 #include "core/nn/activation.h"
-#include "core/nn/exp_shifted.h"
+#include "core/nn/exp2_shifted.h"
 #include "core/nn/gemm.h"
 #include "core/nn/thread_pool.h"
 
 #include <algorithm>
 #include <limits>
+#include <numbers>
 #include <stdexcept>
 #include <string>
 
@@ -47,18 +48,19 @@ void for_tasks(ThreadPool* pool, int tasks, Fn&& fn) {
   }
 }
 
-// e = q_Iᵀ k (w × N: the energies of queries I, in place), then the softmax numerators of
-// each row, e = exp(e − row max), with inv_sum = 1 / Σ_j e (w values).  The row maxima come
-// from the product's finish (no pass of their own); the division by the row sums is left to
-// the callers, who fold diag(inv_sum) into an operand w times smaller than e.  e is
-// column-major, so the exp pass runs down whole columns, vectorized across the queries.
+// e = log2(e)·q_Iᵀ k (w × N: the energies of queries I in base 2, in place), then the
+// softmax numerators of each row, e = 2^(e − row max) = exp(energy − its row max), with
+// inv_sum = 1 / Σ_j e (w values).  The row maxima come from the product's finish (no pass of
+// their own); the division by the row sums is left to the callers, who fold diag(inv_sum)
+// into an operand w times smaller than e.  e is column-major, so the exp pass runs down
+// whole columns, vectorized across the queries.
 template <class T, class Q, class K, class E>
 void block_softmax_numerators(const Q& q_i, const K& k, E&& e, Vec<T>& row_max, Vec<T>& inv_sum) {
   row_max.setConstant(q_i.cols(), -std::numeric_limits<T>::infinity());
-  matmul(nullptr, Op::kT, q_i, Op::kN, k, e, T(1), T(0),
+  matmul(nullptr, Op::kT, q_i, Op::kN, k, e, std::numbers::log2e_v<T>, T(0),
          RowShiftAct<T>{nullptr, Activation::kNone, row_max.data()});
   inv_sum.setZero(e.rows());
-  for (Index j = 0; j < e.cols(); ++j) exp_shifted_accumulate(&e(0, j), row_max.data(), inv_sum.data(), e.rows());
+  for (Index j = 0; j < e.cols(); ++j) exp2_shifted_accumulate(&e(0, j), row_max.data(), inv_sum.data(), e.rows());
   inv_sum = inv_sum.cwiseInverse();
 }
 

@@ -3,7 +3,7 @@
 #include "core/nn/thread_pool.h"
 #include "core/nn/batchnorm.h"
 #include "core/nn/conv_bn_act_max.h"
-#include "core/nn/exp_shifted.h"
+#include "core/nn/exp2_shifted.h"
 #include "core/nn/grouping.h"
 #include "core/nn/param_store.h"
 #include "core/nn/pooling.h"
@@ -131,12 +131,12 @@ void check_max_pool_routing(Index rows, Index group, Index groups) {
     }
 }
 
-// The softmax's exp pass: within 2 float ulps of std::exp over the whole range a softmax
-// meets (arguments ≤ 0), 0 below float's range, NaN kept, sums added, the tail of a
-// 37-value column (not a multiple of 16) handled.
-TEST(ExpShifted, MatchesStdExpOnNonPositiveArguments) {
+// The softmax's exp pass in base 2: within 1.8e-7 relative of std::exp2 over the whole range a
+// softmax meets (arguments ≤ 0), negligible below float's range, 2^0 = 1 exactly, NaN kept,
+// sums added, the tail of a 37-value column (not a multiple of 16) handled.
+TEST(Exp2Shifted, MatchesStdExp2OnNonPositiveArguments) {
   constexpr Index n = 37;
-  for (float lo : {-1.0f, -20.0f, -90.0f, -200.0f}) {
+  for (float lo : {-1.0f, -30.0f, -130.0f, -300.0f}) {
     std::vector<float> x(n), shift(n), sum(n, 1.0f);
     for (Index i = 0; i < n; ++i) {
       shift[i] = 0.25f * static_cast<float>(i % 5);
@@ -147,21 +147,23 @@ TEST(ExpShifted, MatchesStdExpOnNonPositiveArguments) {
       for (Index i = 0; i < n; ++i) a[i] = x[i] - shift[i];
       return a;
     }();
-    exp_shifted_accumulate(x.data(), shift.data(), sum.data(), n);
+    exp2_shifted_accumulate(x.data(), shift.data(), sum.data(), n);
     for (Index i = 0; i < n; ++i) {
-      const float want = std::exp(arg[i]);
-      if (want < 1e-37f) {
+      const double want = std::exp2(double(arg[i]));
+      if (want < 1e-37) {
         EXPECT_LE(x[i], 1e-37f) << arg[i];
       } else {
-        EXPECT_NEAR(x[i], want, 2.5e-7f * want) << arg[i];
+        EXPECT_NEAR(x[i], want, 1.8e-7 * want) << arg[i];
       }
       EXPECT_FLOAT_EQ(sum[i], 1.0f + x[i]);
     }
   }
-  std::vector<float> x = {std::nanf(""), 0.0f}, shift = {0.0f, 0.0f}, sum = {0.0f, 0.0f};
-  exp_shifted_accumulate(x.data(), shift.data(), sum.data(), 2);
+  std::vector<float> x = {std::nanf(""), 0.0f, -1.0f, -0.5f}, shift(4, 0.0f), sum(4, 0.0f);
+  exp2_shifted_accumulate(x.data(), shift.data(), sum.data(), 4);
   EXPECT_TRUE(std::isnan(x[0]));
   EXPECT_EQ(x[1], 1.0f);
+  EXPECT_NEAR(x[2], 0.5f, 1e-7f);
+  EXPECT_NEAR(x[3], 0.70710678f, 1.3e-7f);
 }
 
 TEST(MaxPoolGroups, RoutesToTheFirstMaximumOnEveryLane) {
