@@ -18,15 +18,20 @@ ConvBnAct<T>::ConvBnAct(ParamStore<T>& store, const std::string& conv_name,
 
 template <class T>
 void ConvBnAct<T>::fold() {
-  // act(scale ⊙ (W·x + b) + shift) = act((diag(scale)·W)·x + (scale ⊙ b + shift))
+  // act(scale ⊙ (W·x + b) + shift) = act(scale ⊙ (W·x) + (scale ⊙ b + shift)): the scale goes
+  // to the GEMM's finish (an FMA), so the weights are used as they are, not copied scaled.
   if (bn_) {
     bn_->inference_affine(scale_, shift_);
   } else {
-    scale_.setOnes(conv_.weight().rows());
-    shift_.setZero(conv_.weight().rows());
+    scale_.setOnes(conv_.out());
+    shift_.setZero(conv_.out());
   }
-  folded_w_ = scale_.asDiagonal() * conv_.weight();
   if (conv_.has_bias()) shift_ += scale_.cwiseProduct(conv_.bias().col(0));
+}
+
+template <class T>
+RowShiftAct<T> ConvBnAct<T>::folded_finish() const {
+  return RowShiftAct<T>{.shift = shift_.data(), .act = act_, .scale = scale_.data()};
 }
 
 template <class T>
@@ -36,8 +41,7 @@ const Mat<T>& ConvBnAct<T>::forward(const Mat<T>& x, Mode mode) {
   if (bn_ && mode == Mode::kInfer) {
     fold();
     folded_ = true;
-    matmul(conv_.pool(), Op::kN, folded_w_, Op::kN, x, folded_y_, T(1), T(0),
-           RowShiftAct<T>{shift_.data(), act_});
+    matmul(conv_.pool(), Op::kN, conv_.weight(), Op::kN, x, folded_y_, T(1), T(0), folded_finish());
     y_ = &folded_y_;
     return folded_y_;
   }
@@ -64,9 +68,12 @@ void ConvBnAct<T>::forward_residual(const Mat<T>& x, const Eigen::Ref<const Mat<
   x_ = &x;
   fold();
   folded_ = true;
-  gemm(conv_.pool(), Op::kN, Op::kN, rows, cols, x.rows(), T(1), folded_w_.data(), folded_w_.outerStride(),
-       x.data(), x.outerStride(), T(0), out.data(), out.outerStride(),
-       RowShiftAct<T>{.shift = shift_.data(), .act = act_, .add = residual.data(), .add_ld = residual.outerStride()});
+  RowShiftAct<T> finish = folded_finish();
+  finish.add = residual.data();
+  finish.add_ld = residual.outerStride();
+  const auto w = conv_.weight();
+  gemm(conv_.pool(), Op::kN, Op::kN, rows, cols, x.rows(), T(1), w.data(), w.outerStride(), x.data(),
+       x.outerStride(), T(0), out.data(), out.outerStride(), finish);
   y_ = nullptr;
 }
 
@@ -78,12 +85,15 @@ const Mat<T>& ConvBnAct<T>::forward_group_max(const Mat<T>& x, Index group) {
   x_ = &x;
   fold();
   folded_ = true;
-  const Index out = folded_w_.rows();
+  const Index out = conv_.out();
   group_max_.setConstant(out, x.cols() / group, -std::numeric_limits<T>::infinity());
   folded_y_.resize(out, x.cols());  // scratch; the AVX-512 kernel does not even touch it
-  matmul(conv_.pool(), Op::kN, folded_w_, Op::kN, x, folded_y_, T(1), T(0),
-         RowShiftAct<T>{.shift = shift_.data(), .act = act_, .row_max = group_max_.data(),
-                        .max_group = group, .max_ld = out, .c_is_scratch = true});
+  RowShiftAct<T> finish = folded_finish();
+  finish.row_max = group_max_.data();
+  finish.max_group = group;
+  finish.max_ld = out;
+  finish.c_is_scratch = true;
+  matmul(conv_.pool(), Op::kN, conv_.weight(), Op::kN, x, folded_y_, T(1), T(0), finish);
   y_ = nullptr;
   return group_max_;
 }

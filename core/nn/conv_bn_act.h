@@ -6,6 +6,7 @@
 #include "core/nn/activation.h"
 #include "core/nn/batchnorm.h"
 #include "core/nn/dense.h"
+#include "core/nn/gemm.h"
 
 #include <memory>
 #include <string>
@@ -33,16 +34,18 @@ class ConvBnAct {
   const Mat<T>& output() const { return *y_; }
   ThreadPool* pool() const { return conv_.pool(); }
 
-  // The inference block as one product and its finish, act(W'·x + b') with the BN folded
-  // in, for callers that run the product themselves (by sample).  Valid until the next call.
+  // The inference block as one product and its finish, act(scale ⊙ (W·x) + shift) with the
+  // BN folded into scale and shift, for callers that run the product themselves (by sample).
+  // Valid until the next call.
   struct Folded {
-    const Mat<T>& weight;  // out × in
-    const Vec<T>& shift;   // out
+    MatMap<T> weight;     // out × in
+    const Vec<T>& scale;  // out
+    const Vec<T>& shift;  // out
     Activation act;
   };
   Folded folded_inference() {
     fold();
-    return {folded_w_, shift_, act_};
+    return {conv_.weight(), scale_, shift_, act_};
   }
 
  private:
@@ -54,8 +57,9 @@ class ConvBnAct {
   // such a forward (tests only) first recomputes the unfolded path.
   const Mat<T>* x_ = nullptr;
   bool folded_ = false;
-  void fold();  // folded_w_, shift_ from the current parameters
-  Mat<T> folded_w_, folded_y_, group_max_;
+  void fold();  // scale_, shift_ from the current parameters
+  RowShiftAct<T> folded_finish() const;  // act(scale_ ⊙ c + shift_)
+  Mat<T> folded_y_, group_max_;
   Vec<T> scale_, shift_;
   Mat<T> dpre_;
 };

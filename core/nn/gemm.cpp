@@ -77,6 +77,7 @@ void eigen_sequential(Op op_a, Op op_b, Index m, Index n, Index k, T alpha, cons
 template <class T>
 void finish_slab(const RowShiftAct<T>& f, Index m, Index n, T* c, Index ldc) {
   Eigen::Map<Mat<T>, 0, Eigen::OuterStride<>> y(c, m, n, Eigen::OuterStride<>(ldc));
+  if (f.scale != nullptr) y = Eigen::Map<const Vec<T>>(f.scale, m).asDiagonal() * y;
   if (f.shift != nullptr) y.colwise() += Eigen::Map<const Vec<T>>(f.shift, m);
   if (f.act == Activation::kReLU) y = y.cwiseMax(T(0));
   if (f.act == Activation::kLeakyReLU) y = y.cwiseMax(T(kLeakySlope) * y);
@@ -144,6 +145,7 @@ void gemm_impl(ThreadPool* pool, Op op_a, Op op_b, Index m, Index n, Index k, T 
       const T* as = op_a == Op::kN ? a + lo : a + lo * lda;
       RowShiftAct<T> rows = finish;
       if (rows.shift != nullptr) rows.shift += lo;
+      if (rows.scale != nullptr) rows.scale += lo;
       if (rows.row_max != nullptr) rows.row_max += lo;
       if (rows.add != nullptr) rows.add += lo;
       sequential(op_a, op_b, hi - lo, n, k, alpha, as, lda, b, ldb, beta, c + lo, ldc, rows);

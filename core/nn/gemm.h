@@ -19,9 +19,9 @@ enum class Op { kN, kT };
 const char* float_gemm_kernel();
 
 // A finish applied to every element of C after the product, by row i and column j:
-//   c = act(c + shift[i]) + add(i, j)
-// done by the thread that computed the slab, while it is in cache (a bias, or a folded
-// BatchNorm's shift, the activation that follows it, and a residual added after it).
+//   c = act(scale[i]·c + shift[i]) + add(i, j)
+// done by the thread that computed the slab, while it is in cache (a bias, or an inference
+// BatchNorm's scale and shift, the activation that follows it, and a residual added after it).
 // With row_max set, the row maxima of the finished C are also max-ed into row_max (the
 // caller initializes it; a softmax over rows needs them before its exp pass):
 //   max_group == 0: row_max[i] over all n columns (m values);
@@ -39,8 +39,10 @@ struct RowShiftAct {
   bool c_is_scratch = false;
   const T* add = nullptr;    // m × n, leading dimension add_ld; nullptr: nothing added
   Index add_ld = 0;
+  const T* scale = nullptr;  // m values; nullptr: 1
   bool active() const {
-    return shift != nullptr || act != Activation::kNone || row_max != nullptr || add != nullptr;
+    return shift != nullptr || act != Activation::kNone || row_max != nullptr || add != nullptr ||
+           scale != nullptr;
   }
 };
 

@@ -146,12 +146,23 @@ void OffsetAttention<T>::attend() {
   ThreadPool* pool = store_->pool();
   for (Index b = 0; b < batch_; ++b)
     colsum_.col(b) = partial_.middleCols(b * lanes, lanes).rowwise().sum().array() + T(kColumnEps);
-  if (lanes > 1) add_lanes(pool, lane_acc_, lanes, batch_, n_, xr_);
-  // x_r = (v · A) · diag(1/s) = v · Â, and h − x_r.  colsum_ (N × B) is s of column b·N + j.
+  // x_r = (v · A) · diag(1/s) = v · Â (v · A: the lanes' sum, in lane order), and h − x_r, in
+  // one pass.  colsum_ (N × B) is s of column b·N + j.
   for_columns(pool, xr_, [&](Index c0, Index w) {
-    auto xr = xr_.middleCols(c0, w);
-    xr.array().rowwise() /= Eigen::Map<const RowVec<T>>(colsum_.data() + c0, w).array();
-    diff_.middleCols(c0, w) = h().middleCols(c0, w) - xr;
+    for (Index j0 = c0; j0 < c0 + w;) {  // the part of [c0, c0 + w) in sample b
+      const Index b = j0 / n_, len = std::min(c0 + w, (b + 1) * n_) - j0;
+      auto xr = xr_.middleCols(j0, len);
+      if (lanes > 1) {
+        const auto acc = [&](int l) {
+          return lane_acc_[static_cast<std::size_t>(b * lanes + l)].middleCols(j0 - b * n_, len);
+        };
+        xr = acc(0);
+        for (int l = 1; l < lanes; ++l) xr += acc(l);
+      }
+      xr.array().rowwise() /= Eigen::Map<const RowVec<T>>(colsum_.data() + j0, len).array();
+      diff_.middleCols(j0, len) = h().middleCols(j0, len) - xr;
+      j0 += len;
+    }
   });
 }
 
@@ -280,7 +291,7 @@ template <class T>
 void OffsetAttention<T>::infer_by_sample(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz,
                                          Eigen::Ref<Mat<T>> out) {
   const Index c = x.rows(), c4 = q_conv_.out(), blocks = query_blocks();
-  const auto trans = trans_.folded_inference();  // act(W'·d + b')
+  const auto trans = trans_.folded_inference();  // act(scale ⊙ (W·d) + shift)
   const auto w_pos = xyz_proj_.weight();          // C × 3
   partial_.resize(n_, batch_);
   for_units(static_cast<int>(batch_), [&](int b, Scratch& sc) {
@@ -296,12 +307,13 @@ void OffsetAttention<T>::infer_by_sample(const Eigen::Ref<const Mat<T>>& x, cons
     attend_blocks(sc.qkv.topRows(c4), sc.qkv.middleRows(c4, c4), sc.qkv.bottomRows(c), 0, blocks, sc.diff,
                   colsum, sc);
     colsum.array() += T(kColumnEps);
-    // h − x_r with x_r = (v · A) · diag(1/s), in place; then h + ReLU(W'·(h − x_r) + b')
+    // h − x_r with x_r = (v · A) · diag(1/s), in place; then h + ReLU(BN(trans_conv(h − x_r)))
     sc.diff.array().rowwise() /= colsum.transpose().array();
     sc.diff = sc.h - sc.diff;
     gemm(nullptr, Op::kN, Op::kN, c, n_, c, T(1), trans.weight.data(), trans.weight.outerStride(),
          sc.diff.data(), c, T(0), out.data() + col0 * out.outerStride(), out.outerStride(),
-         RowShiftAct<T>{.shift = trans.shift.data(), .act = trans.act, .add = sc.h.data(), .add_ld = c});
+         RowShiftAct<T>{.shift = trans.shift.data(), .act = trans.act, .add = sc.h.data(), .add_ld = c,
+                        .scale = trans.scale.data()});
   });
 }
 

@@ -202,9 +202,10 @@ struct TileMax {
   Index col0;
 };
 
-// r = act(r + shift) for one zmm of a tile column (shift: that zmm's 16 rows, masked).
-inline __m512 finish_vector(__m512 r, __m512 shift, Activation act) {
-  r = _mm512_add_ps(r, shift);
+// r = act(scale·r + shift) for one zmm of a tile column (scale, shift: that zmm's 16 rows,
+// masked; a scale of 1 makes the FMA exactly r + shift).
+inline __m512 finish_vector(__m512 r, __m512 scale, __m512 shift, Activation act) {
+  r = _mm512_fmadd_ps(r, scale, shift);
   if (act == Activation::kReLU) return _mm512_max_ps(r, _mm512_setzero_ps());
   if (act == Activation::kLeakyReLU)
     return _mm512_max_ps(r, _mm512_mul_ps(_mm512_set1_ps(float(kLeakySlope)), r));
@@ -217,8 +218,8 @@ inline __m512 finish_vector(__m512 r, __m512 shift, Activation act) {
 // through a wide register, a store-to-load forwarding stall on every call.)
 template <class BStrip>
 void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, float* c, Index ldc,
-                  Index mr, Index nr, const TileStore& st, const float* shift, const float* add,
-                  const TileMax& tm) {
+                  Index mr, Index nr, const TileStore& st, const float* scale, const float* shift,
+                  const float* add, const TileMax& tm) {
   BStrip bs = strip;
   __m512 lo[kNr], hi[kNr];
 #pragma GCC unroll 12
@@ -268,6 +269,11 @@ void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, flo
     s0 = _mm512_maskz_loadu_ps(m0, shift);
     s1 = _mm512_maskz_loadu_ps(m1, shift + 16);
   }
+  __m512 g0 = _mm512_set1_ps(1.0f), g1 = g0;
+  if (finish && scale != nullptr) {
+    g0 = _mm512_maskz_loadu_ps(m0, scale);
+    g1 = _mm512_maskz_loadu_ps(m1, scale + 16);
+  }
 #pragma GCC unroll 12
   for (int j = 0; j < kNr; ++j) {
     if (j >= nr) break;
@@ -278,8 +284,8 @@ void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, flo
       r1 = _mm512_fmadd_ps(vb, _mm512_maskz_loadu_ps(m1, cj + 16), r1);
     }
     if (finish) {
-      r0 = finish_vector(r0, s0, st.act);
-      r1 = finish_vector(r1, s1, st.act);
+      r0 = finish_vector(r0, g0, s0, st.act);
+      r1 = finish_vector(r1, g1, s1, st.act);
       if (add != nullptr) {
         r0 = _mm512_add_ps(r0, _mm512_maskz_loadu_ps(m0, add + j * st.add_ld));
         r1 = _mm512_add_ps(r1, _mm512_maskz_loadu_ps(m1, add + j * st.add_ld + 16));
@@ -317,6 +323,7 @@ void finish_c(Index m, Index n, const RowShiftAct<float>& f, float* c, Index ldc
   for (Index j = 0; j < n; ++j)
     for (Index i = 0; i < m; ++i) {
       float& x = c[i + j * ldc];
+      if (f.scale != nullptr) x *= f.scale[i];
       if (f.shift != nullptr) x += f.shift[i];
       if (f.act == Activation::kReLU) x = std::max(x, 0.0f);
       if (f.act == Activation::kLeakyReLU) x = std::max(x, float(kLeakySlope) * x);
@@ -377,18 +384,19 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
             const Index mr = std::min<Index>(kMr, mc - ir);
             const float* b0 = b_at(pc, jc + jr);
             const float* shift = finish.shift != nullptr ? finish.shift + ic + ir : nullptr;
+            const float* scale = finish.scale != nullptr ? finish.scale + ic + ir : nullptr;
             const float* add = finish.add != nullptr ? finish.add + ic + ir + (jc + jr) * finish.add_ld : nullptr;
             const TileMax tm{finish.row_max != nullptr ? finish.row_max + ic + ir : nullptr, group,
                              finish.max_ld, jc + jr};
             if (jr < direct && op_b == Op::kN) {
               const ColumnsB strip{b0, b0 + 4 * ldb, b0 + 8 * ldb, ldb, 3 * ldb};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, add, tm);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, scale, shift, add, tm);
             } else if (jr < direct) {
               const RowsB strip{b0, ldb};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, add, tm);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, scale, shift, add, tm);
             } else {
               const PackedB strip{bp + ((jr - direct) / kNr) * kc * kNr};
-              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, shift, add, tm);
+              micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, scale, shift, add, tm);
             }
           }
         }

@@ -160,20 +160,24 @@ TEST(Gemm, ThePoolChangesNoBit) {
   }
 }
 
-// act(c + shift) + add: k = 800 spans three depth blocks (the finish must come once, at the
-// end); n = 20 < m makes the pool split by rows (shift and residual must follow the slab).
-TEST(Gemm, FinishAddsTheRowShiftThenTheActivationOnceThenTheResidual) {
+// act(scale·c + shift) + add: k = 800 spans three depth blocks (the finish must come once, at
+// the end); n = 20 < m makes the pool split by rows (scale, shift and residual must follow
+// the slab).
+TEST(Gemm, FinishScalesAndShiftsRowsThenTheActivationOnceThenTheResidual) {
   ThreadPool pool(2);
   std::mt19937 rng(5);
   for (const Case& base : {Case{Op::kN, Op::kN, 70, 33, 800, 70, 800, 71, 1.0f, 0.0f},
                            Case{Op::kT, Op::kN, 700, 20, 50, 50, 50, 700, 1.0f, 1.0f},
                            Case{Op::kN, Op::kT, 45, 13, 0, 45, 13, 45, 1.0f, 0.5f}})
     for (Activation act : {Activation::kNone, Activation::kReLU, Activation::kLeakyReLU})
-      for (bool with_residual : {false, true})
+      for (int extras = 0; extras < 4; ++extras)
         for (ThreadPool* p : {static_cast<ThreadPool*>(nullptr), &pool}) {
+          const bool with_residual = extras & 1, with_scale = extras & 2;
           Operands o = random_operands(base, rng);
           std::vector<float> shift(static_cast<std::size_t>(base.m));
           for (float& x : shift) x = float(rng() % 200) / 100.0f - 1.0f;
+          std::vector<float> scale(static_cast<std::size_t>(base.m));
+          for (float& x : scale) x = float(rng() % 200) / 50.0f - 2.0f;
           const Index add_ld = base.m + 3;
           std::vector<float> residual(static_cast<std::size_t>(add_ld * base.n));
           for (float& x : residual) x = float(rng() % 200) / 50.0f - 2.0f;
@@ -181,6 +185,7 @@ TEST(Gemm, FinishAddsTheRowShiftThenTheActivationOnceThenTheResidual) {
           for (Index j = 0; j < base.n; ++j)
             for (Index i = 0; i < base.m; ++i) {
               float& x = want[static_cast<std::size_t>(i + j * base.ldc)];
+              if (with_scale) x *= scale[static_cast<std::size_t>(i)];
               x += shift[static_cast<std::size_t>(i)];
               if (act == Activation::kReLU) x = std::max(x, 0.0f);
               if (act == Activation::kLeakyReLU) x = std::max(x, 0.2f * x);
@@ -189,7 +194,7 @@ TEST(Gemm, FinishAddsTheRowShiftThenTheActivationOnceThenTheResidual) {
           gemm(p, base.op_a, base.op_b, base.m, base.n, base.k, base.alpha, o.a.data(), base.lda,
                o.b.data(), base.ldb, base.beta, o.c.data(), base.ldc,
                {.shift = shift.data(), .act = act, .add = with_residual ? residual.data() : nullptr,
-                .add_ld = add_ld});
+                .add_ld = add_ld, .scale = with_scale ? scale.data() : nullptr});
           expect_matches(base, o.c, want);
         }
 }
