@@ -127,7 +127,7 @@ void OffsetAttention<T>::attend_blocks(const Eigen::Ref<const Mat<T>>& q, const 
 }
 
 template <class T>
-void OffsetAttention<T>::attend() {
+void OffsetAttention<T>::attend_units() {
   const Index c4 = q_conv_.out(), c = v_conv_.out(), blocks = query_blocks();
   const auto q = qkv_.topRows(c4);          // C/4 × (B·N)
   const auto k = qkv_.middleRows(c4, c4);  // C/4 × (B·N)
@@ -143,27 +143,29 @@ void OffsetAttention<T>::attend() {
     attend_blocks(q.middleCols(b * n_, n_), k.middleCols(b * n_, n_), v.middleCols(b * n_, n_),
                   blocks * lane / lanes, blocks * (lane + 1) / lanes, out, partial_.col(u), sc);
   });
-  ThreadPool* pool = store_->pool();
   for (Index b = 0; b < batch_; ++b)
     colsum_.col(b) = partial_.middleCols(b * lanes, lanes).rowwise().sum().array() + T(kColumnEps);
+}
+
+template <class T>
+void OffsetAttention<T>::normalize(Index c0, Index w, const Mat<T>& h) {
   // x_r = (v · A) · diag(1/s) = v · Â (v · A: the lanes' sum, in lane order), and h − x_r, in
   // one pass.  colsum_ (N × B) is s of column b·N + j.
-  for_columns(pool, xr_, [&](Index c0, Index w) {
-    for (Index j0 = c0; j0 < c0 + w;) {  // the part of [c0, c0 + w) in sample b
-      const Index b = j0 / n_, len = std::min(c0 + w, (b + 1) * n_) - j0;
-      auto xr = xr_.middleCols(j0, len);
-      if (lanes > 1) {
-        const auto acc = [&](int l) {
-          return lane_acc_[static_cast<std::size_t>(b * lanes + l)].middleCols(j0 - b * n_, len);
-        };
-        xr = acc(0);
-        for (int l = 1; l < lanes; ++l) xr += acc(l);
-      }
-      xr.array().rowwise() /= Eigen::Map<const RowVec<T>>(colsum_.data() + j0, len).array();
-      diff_.middleCols(j0, len) = h().middleCols(j0, len) - xr;
-      j0 += len;
+  const int lanes = lanes_per_sample();
+  for (Index j0 = c0; j0 < c0 + w;) {  // the part of [c0, c0 + w) in sample b
+    const Index b = j0 / n_, len = std::min(c0 + w, (b + 1) * n_) - j0;
+    auto xr = xr_.middleCols(j0, len);
+    if (lanes > 1) {
+      const auto acc = [&](int l) {
+        return lane_acc_[static_cast<std::size_t>(b * lanes + l)].middleCols(j0 - b * n_, len);
+      };
+      xr = acc(0);
+      for (int l = 1; l < lanes; ++l) xr += acc(l);
     }
-  });
+    xr.array().rowwise() /= Eigen::Map<const RowVec<T>>(colsum_.data() + j0, len).array();
+    diff_.middleCols(j0, len) = h.middleCols(j0, len) - xr;
+    j0 += len;
+  }
 }
 
 template <class T>
@@ -267,11 +269,13 @@ void OffsetAttention<T>::forward_into(const Eigen::Ref<const Mat<T>>& x, const M
   x_in_.emplace(x.data(), x.rows(), x.cols(), Eigen::OuterStride<>(x.outerStride()));
   xyz_in_ = &xyz;
   stack_qkv_weights();
-  by_sample_ = mode == Mode::kInfer && lanes_per_sample() == 1;
-  if (by_sample_) {
+  by_sample_ = mode == Mode::kInfer;
+  if (!by_sample_) {
+    forward_batched(x, xyz, mode, out);
+  } else if (lanes_per_sample() == 1) {
     infer_by_sample(x, xyz, out);
   } else {
-    forward_batched(x, xyz, mode, out);
+    infer_by_slabs(x, xyz, out);
   }
 }
 
@@ -283,8 +287,40 @@ void OffsetAttention<T>::forward_batched(const Eigen::Ref<const Mat<T>>& x, cons
   colsum_.resize(n_, batch_);
   xr_.resize(h.rows(), h.cols());
   diff_.resize(h.rows(), h.cols());
-  attend();
+  attend_units();
+  for_columns(store_->pool(), xr_, [&](Index c0, Index w) { normalize(c0, w, h); });
   trans_.forward_residual(diff_, h, mode, out);  // h + ReLU(BN(trans_conv(h − x_r)))
+}
+
+template <class T>
+void OffsetAttention<T>::infer_by_slabs(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz,
+                                        Eigen::Ref<Mat<T>> out) {
+  const Index c = x.rows(), cols = x.cols(), rows_qkv = w_qkv_.rows();
+  ThreadPool* pool = store_->pool();
+  const auto w_pos = xyz_proj_.weight();  // C × 3
+  h_slabs_.resize(c, cols);
+  qkv_.resize(rows_qkv, cols);
+  colsum_.resize(n_, batch_);
+  xr_.resize(c, cols);
+  diff_.resize(c, cols);
+  // h = x + xyz_proj(xyz) and [q; k; v] = [Wq; Wk; Wv] · h + [0; 0; bv], by column slab
+  for_columns(pool, cols, rows_qkv * c, [&](Index c0, Index w) {
+    gemm(nullptr, Op::kN, Op::kN, c, w, 3, T(1), w_pos.data(), w_pos.outerStride(),
+         xyz.data() + c0 * xyz.outerStride(), xyz.outerStride(), T(0), h_slabs_.data() + c0 * c, c,
+         RowShiftAct<T>{.add = x.data() + c0 * x.outerStride(), .add_ld = x.outerStride()});
+    gemm(nullptr, Op::kN, Op::kN, rows_qkv, w, c, T(1), w_qkv_.data(), rows_qkv, h_slabs_.data() + c0 * c, c,
+         T(0), qkv_.data() + c0 * rows_qkv, rows_qkv, RowShiftAct<T>{b_qkv_.data()});
+  });
+  attend_units();
+  // x_r, h − x_r and h + ReLU(BN(trans_conv(h − x_r))), by column slab
+  const auto trans = trans_.folded_inference();
+  for_columns(pool, cols, c * c, [&](Index c0, Index w) {
+    normalize(c0, w, h_slabs_);
+    gemm(nullptr, Op::kN, Op::kN, c, w, c, T(1), trans.weight.data(), trans.weight.outerStride(),
+         diff_.data() + c0 * c, c, T(0), out.data() + c0 * out.outerStride(), out.outerStride(),
+         RowShiftAct<T>{.shift = trans.shift.data(), .act = trans.act, .add = h_slabs_.data() + c0 * c,
+                        .add_ld = c, .scale = trans.scale.data()});
+  });
 }
 
 template <class T>

@@ -19,8 +19,9 @@
 // Inference of a batch (one lane per sample) runs by sample: each thread takes whole samples
 // through the layer (h, q/k/v, the attention, trans_conv with its BN folded, the residual) on
 // its own scratch, so no C × (B·N) intermediate goes through memory between the steps and the
-// pool joins once.  The operations are those of the batched path, which a backward after it
-// reruns (its caches are batched).
+// pool joins once.  A single sample (two lanes) runs by column slab: h and q/k/v, then the
+// lanes, then x_r, h − x_r and trans_conv, three joins instead of five.  The operations are
+// those of the batched path, which a backward after either reruns (its caches are batched).
 #pragma once
 
 #include "core/nn/conv_bn_act.h"
@@ -64,14 +65,16 @@ class OffsetAttention {
   void stack_qkv_weights();                // w_qkv_, b_qkv_ from the three convs
   void forward_batched(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz, Mode mode, Eigen::Ref<Mat<T>> out);
   void infer_by_sample(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz, Eigen::Ref<Mat<T>> out);
-  void restore_batched();                  // the batched caches after an inference by sample
+  void infer_by_slabs(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz, Eigen::Ref<Mat<T>> out);
+  void restore_batched();                  // the batched caches after an inference by sample or slab
   struct Scratch;
   // Blocks [first, end) of one sample's queries: out (C × N) = (or, with accumulate, +=)
   // Σ v_I · A_I, colsum (N) += Σ_{i∈I} A(i,j).  q, k: C/4 × N, v: C × N.
   void attend_blocks(const Eigen::Ref<const Mat<T>>& q, const Eigen::Ref<const Mat<T>>& k,
                      const Eigen::Ref<const Mat<T>>& v, Index first, Index end, Eigen::Ref<Mat<T>> out,
                      Eigen::Ref<Vec<T>> colsum, Scratch& sc);
-  void attend();                           // xr_, colsum_, diff_ from qkv_
+  void attend_units();                     // lane_acc_ or xr_ (v · A), colsum_ from qkv_
+  void normalize(Index c0, Index w, const Mat<T>& h);  // xr_, diff_ on columns [c0, c0 + w)
   void attend_backward(const Mat<T>& dd);  // dqkv_; dd = d(h − x_r)
 
   // Scratch of one thread.
@@ -88,10 +91,11 @@ class OffsetAttention {
   Dense<T> q_conv_, k_conv_, v_conv_;  // their parameters, applied as one stacked product
   ConvBnAct<T> trans_;  // ReLU(BN(trans_conv(·))): "trans_conv" and "after_norm"
   Index batch_ = 0, n_ = 0;
-  bool by_sample_ = false;  // the last forward ran by sample: the batched caches are stale
+  bool by_sample_ = false;  // the last forward ran by sample or slab: the batched caches are stale
   std::optional<Eigen::Map<const Mat<T>, 0, Eigen::OuterStride<>>> x_in_;  // its input, for a
   const Mat<T>* xyz_in_ = nullptr;                                         // recomputation
   Mat<T> recomputed_;
+  Mat<T> h_slabs_;          // h of an inference by slab, C × (B·N)
   Mat<T> w_qkv_;              // (C/4 + C/4 + C) × C: [Wq; Wk; Wv], copied at every forward
   Vec<T> b_qkv_;              // C/4 + C/4 + C: [0; 0; bv]
   Mat<T> qkv_;                // (C/4 + C/4 + C) × (B·N): [q; k; v]
