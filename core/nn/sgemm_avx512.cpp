@@ -194,12 +194,13 @@ struct TileStore {
 };
 
 // Where a tile's row maxima go (RowShiftAct::row_max): out is the tile's first row in
-// column 0 of row_max, col0 the tile's first column in the call's C.
+// column 0 of row_max; the tile's column 0 is in group `first`, and group first + 1 begins
+// at its column `next` (past the tile when ≥ its width).  Computed once per column strip.
 struct TileMax {
   float* out;   // nullptr: not wanted
   Index group;  // columns per maximum
   Index ld;
-  Index col0;
+  Index first, next;
 };
 
 // r = act(scale·r + shift) for one zmm of a tile column (scale, shift: that zmm's 16 rows,
@@ -255,11 +256,7 @@ void micro_kernel(Index kc, const float* __restrict ap, const BStrip& strip, flo
   const bool want_max = finish && tm.out != nullptr;
   const __m512 neg_inf = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
   __m512 mx0 = neg_inf, mx1 = neg_inf;
-  Index g = 0, next_group = kNr;  // the group of the tile's column 0; the column where the next begins
-  if (want_max) {
-    g = tm.col0 / tm.group;
-    next_group = (g + 1) * tm.group - tm.col0;
-  }
+  Index g = tm.first, next_group = tm.next;
   const auto flush_max = [&] {
     float* out = tm.out + g * tm.ld;
     _mm512_mask_storeu_ps(out, m0, _mm512_max_ps(mx0, _mm512_maskz_loadu_ps(m0, out)));
@@ -379,6 +376,7 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
         for (Index jr = 0; jr < nc; jr += kNr) {
           float* cs = c + ic + (jc + jr) * ldc;
           const Index nr = std::min<Index>(kNr, nc - jr);
+          const Index first_group = (jc + jr) / group, next_group = (first_group + 1) * group - (jc + jr);
           for (Index ir = 0; ir < mc; ir += kMr) {
             const float* as = ap + (ir / kMr) * kc * kMr;
             const Index mr = std::min<Index>(kMr, mc - ir);
@@ -387,7 +385,7 @@ void sgemm_avx512(Op op_a, Op op_b, Index m, Index n, Index k, float alpha, cons
             const float* scale = finish.scale != nullptr ? finish.scale + ic + ir : nullptr;
             const float* add = finish.add != nullptr ? finish.add + ic + ir + (jc + jr) * finish.add_ld : nullptr;
             const TileMax tm{finish.row_max != nullptr ? finish.row_max + ic + ir : nullptr, group,
-                             finish.max_ld, jc + jr};
+                             finish.max_ld, first_group, next_group};
             if (jr < direct && op_b == Op::kN) {
               const ColumnsB strip{b0, b0 + 4 * ldb, b0 + 8 * ldb, ldb, 3 * ldb};
               micro_kernel(kc, as, strip, cs + ir, ldc, mr, nr, st, scale, shift, add, tm);
