@@ -269,8 +269,8 @@ void OffsetAttention<T>::forward_into(const Eigen::Ref<const Mat<T>>& x, const M
   x_in_.emplace(x.data(), x.rows(), x.cols(), Eigen::OuterStride<>(x.outerStride()));
   xyz_in_ = &xyz;
   stack_qkv_weights();
-  by_sample_ = mode == Mode::kInfer;
-  if (!by_sample_) {
+  batched_stale_ = mode == Mode::kInfer;
+  if (!batched_stale_) {
     forward_batched(x, xyz, mode, out);
   } else if (lanes_per_sample() == 1) {
     infer_by_sample(x, xyz, out);
@@ -293,33 +293,50 @@ void OffsetAttention<T>::forward_batched(const Eigen::Ref<const Mat<T>>& x, cons
 }
 
 template <class T>
+void OffsetAttention<T>::project_columns(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz, Index c0,
+                                         Index w, T* h, T* qkv) {
+  // h = x + xyz_proj(xyz) (C × w) and [q; k; v] = [Wq; Wk; Wv] · h + [0; 0; bv], on the
+  // calling thread
+  const Index c = x.rows(), rows_qkv = w_qkv_.rows();
+  const auto w_pos = xyz_proj_.weight();  // C × 3
+  gemm(nullptr, Op::kN, Op::kN, c, w, 3, T(1), w_pos.data(), w_pos.outerStride(),
+       xyz.data() + c0 * xyz.outerStride(), xyz.outerStride(), T(0), h, c,
+       RowShiftAct<T>{.add = x.data() + c0 * x.outerStride(), .add_ld = x.outerStride()});
+  gemm(nullptr, Op::kN, Op::kN, rows_qkv, w, c, T(1), w_qkv_.data(), rows_qkv, h, c, T(0), qkv, rows_qkv,
+       RowShiftAct<T>{b_qkv_.data()});
+}
+
+template <class T>
+void OffsetAttention<T>::trans_columns(const typename ConvBnAct<T>::Folded& trans, const T* diff, const T* h,
+                                       Index w, T* out, Index ld_out) {
+  // out = h + ReLU(BN(trans_conv(h − x_r))) on w columns (diff = h − x_r, h: C × w), on the
+  // calling thread
+  const Index c = trans.weight.rows();
+  gemm(nullptr, Op::kN, Op::kN, c, w, c, T(1), trans.weight.data(), trans.weight.outerStride(), diff, c, T(0),
+       out, ld_out,
+       RowShiftAct<T>{.shift = trans.shift.data(), .act = trans.act, .add = h, .add_ld = c,
+                      .scale = trans.scale.data()});
+}
+
+template <class T>
 void OffsetAttention<T>::infer_by_slabs(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz,
                                         Eigen::Ref<Mat<T>> out) {
   const Index c = x.rows(), cols = x.cols(), rows_qkv = w_qkv_.rows();
   ThreadPool* pool = store_->pool();
-  const auto w_pos = xyz_proj_.weight();  // C × 3
   h_slabs_.resize(c, cols);
   qkv_.resize(rows_qkv, cols);
   colsum_.resize(n_, batch_);
   xr_.resize(c, cols);
   diff_.resize(c, cols);
-  // h = x + xyz_proj(xyz) and [q; k; v] = [Wq; Wk; Wv] · h + [0; 0; bv], by column slab
   for_columns(pool, cols, rows_qkv * c, [&](Index c0, Index w) {
-    gemm(nullptr, Op::kN, Op::kN, c, w, 3, T(1), w_pos.data(), w_pos.outerStride(),
-         xyz.data() + c0 * xyz.outerStride(), xyz.outerStride(), T(0), h_slabs_.data() + c0 * c, c,
-         RowShiftAct<T>{.add = x.data() + c0 * x.outerStride(), .add_ld = x.outerStride()});
-    gemm(nullptr, Op::kN, Op::kN, rows_qkv, w, c, T(1), w_qkv_.data(), rows_qkv, h_slabs_.data() + c0 * c, c,
-         T(0), qkv_.data() + c0 * rows_qkv, rows_qkv, RowShiftAct<T>{b_qkv_.data()});
+    project_columns(x, xyz, c0, w, h_slabs_.data() + c0 * c, qkv_.data() + c0 * rows_qkv);
   });
   attend_units();
-  // x_r, h − x_r and h + ReLU(BN(trans_conv(h − x_r))), by column slab
   const auto trans = trans_.folded_inference();
   for_columns(pool, cols, c * c, [&](Index c0, Index w) {
-    normalize(c0, w, h_slabs_);
-    gemm(nullptr, Op::kN, Op::kN, c, w, c, T(1), trans.weight.data(), trans.weight.outerStride(),
-         diff_.data() + c0 * c, c, T(0), out.data() + c0 * out.outerStride(), out.outerStride(),
-         RowShiftAct<T>{.shift = trans.shift.data(), .act = trans.act, .add = h_slabs_.data() + c0 * c,
-                        .add_ld = c, .scale = trans.scale.data()});
+    normalize(c0, w, h_slabs_);  // x_r and h − x_r
+    trans_columns(trans, diff_.data() + c0 * c, h_slabs_.data() + c0 * c, w, out.data() + c0 * out.outerStride(),
+                  out.outerStride());
   });
 }
 
@@ -327,38 +344,32 @@ template <class T>
 void OffsetAttention<T>::infer_by_sample(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz,
                                          Eigen::Ref<Mat<T>> out) {
   const Index c = x.rows(), c4 = q_conv_.out(), blocks = query_blocks();
-  const auto trans = trans_.folded_inference();  // act(scale ⊙ (W·d) + shift)
-  const auto w_pos = xyz_proj_.weight();          // C × 3
+  const auto trans = trans_.folded_inference();
   partial_.resize(n_, batch_);
   for_units(static_cast<int>(batch_), [&](int b, Scratch& sc) {
     const Index col0 = b * n_;
     sc.h.resize(c, n_);
     sc.qkv.resize(w_qkv_.rows(), n_);
     sc.diff.resize(c, n_);
-    // h = x + xyz_proj(xyz);  [q; k; v] = [Wq; Wk; Wv] · h + [0; 0; bv]
-    gemm(nullptr, Op::kN, Op::kN, c, n_, 3, T(1), w_pos.data(), w_pos.outerStride(), xyz.data() + col0 * xyz.outerStride(), xyz.outerStride(),
-         T(0), sc.h.data(), c, RowShiftAct<T>{.add = x.data() + col0 * x.outerStride(), .add_ld = x.outerStride()});
-    matmul(nullptr, Op::kN, w_qkv_, Op::kN, sc.h, sc.qkv, T(1), T(0), RowShiftAct<T>{b_qkv_.data()});
+    project_columns(x, xyz, col0, n_, sc.h.data(), sc.qkv.data());
     auto colsum = partial_.col(b);
     attend_blocks(sc.qkv.topRows(c4), sc.qkv.middleRows(c4, c4), sc.qkv.bottomRows(c), 0, blocks, sc.diff,
                   colsum, sc);
     colsum.array() += T(kColumnEps);
-    // h − x_r with x_r = (v · A) · diag(1/s), in place; then h + ReLU(BN(trans_conv(h − x_r)))
+    // h − x_r with x_r = (v · A) · diag(1/s), in place
     sc.diff.array().rowwise() /= colsum.transpose().array();
     sc.diff = sc.h - sc.diff;
-    gemm(nullptr, Op::kN, Op::kN, c, n_, c, T(1), trans.weight.data(), trans.weight.outerStride(),
-         sc.diff.data(), c, T(0), out.data() + col0 * out.outerStride(), out.outerStride(),
-         RowShiftAct<T>{.shift = trans.shift.data(), .act = trans.act, .add = sc.h.data(), .add_ld = c,
-                        .scale = trans.scale.data()});
+    trans_columns(trans, sc.diff.data(), sc.h.data(), n_, out.data() + col0 * out.outerStride(),
+                  out.outerStride());
   });
 }
 
 template <class T>
 void OffsetAttention<T>::restore_batched() {
-  if (!by_sample_) return;
+  if (!batched_stale_) return;
   recomputed_.resize(x_in_->rows(), x_in_->cols());
   forward_batched(*x_in_, *xyz_in_, Mode::kInfer, recomputed_);
-  by_sample_ = false;
+  batched_stale_ = false;
 }
 
 template <class T>

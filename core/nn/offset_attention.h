@@ -67,6 +67,11 @@ class OffsetAttention {
   void infer_by_sample(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz, Eigen::Ref<Mat<T>> out);
   void infer_by_slabs(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz, Eigen::Ref<Mat<T>> out);
   void restore_batched();                  // the batched caches after an inference by sample or slab
+  // The steps of both on columns [c0, c0 + w), on the calling thread: h (C × w) and
+  // [q; k; v]; then out = h + ReLU(BN(trans_conv(diff))) from diff = h − x_r (C × w).
+  void project_columns(const Eigen::Ref<const Mat<T>>& x, const Mat<T>& xyz, Index c0, Index w, T* h, T* qkv);
+  void trans_columns(const typename ConvBnAct<T>::Folded& trans, const T* diff, const T* h, Index w, T* out,
+                     Index ld_out);
   struct Scratch;
   // Blocks [first, end) of one sample's queries: out (C × N) = (or, with accumulate, +=)
   // Σ v_I · A_I, colsum (N) += Σ_{i∈I} A(i,j).  q, k: C/4 × N, v: C × N.
@@ -91,7 +96,7 @@ class OffsetAttention {
   Dense<T> q_conv_, k_conv_, v_conv_;  // their parameters, applied as one stacked product
   ConvBnAct<T> trans_;  // ReLU(BN(trans_conv(·))): "trans_conv" and "after_norm"
   Index batch_ = 0, n_ = 0;
-  bool by_sample_ = false;  // the last forward ran by sample or slab: the batched caches are stale
+  bool batched_stale_ = false;  // the last forward ran by sample or slab: no batched caches
   std::optional<Eigen::Map<const Mat<T>, 0, Eigen::OuterStride<>>> x_in_;  // its input, for a
   const Mat<T>* xyz_in_ = nullptr;                                         // recomputation
   Mat<T> recomputed_;
