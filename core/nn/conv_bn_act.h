@@ -53,8 +53,8 @@ class ConvBnAct {
   std::unique_ptr<BatchNorm<T>> bn_;
   Activation act_;
   Mat<T>* y_ = nullptr;  // the BN (or conv) output buffer, activated in place
-  // Inference with BN folds it into the weights: one GEMM and one pass.  A backward after
-  // such a forward (tests only) first recomputes the unfolded path.
+  // Inference with BN folds it into the GEMM's finish (scale, shift, activation): one GEMM.
+  // A backward after such a forward (tests only) first recomputes the unfolded path.
   const Mat<T>* x_ = nullptr;
   bool folded_ = false;
   void fold();  // scale_, shift_ from the current parameters

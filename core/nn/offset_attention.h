@@ -51,7 +51,7 @@ class OffsetAttention {
   // dy: C × (B·N) → dx: C × (B·N).  (xyz is data: no gradient.)
   const Mat<T>& backward(const Mat<T>& dy);
   // x_r = v · Â of the last forward, C × (B·N) (the same in both modes: before the BN).
-  // Inference by sample keeps none: it is then recomputed.
+  // Inference by sample or slab keeps none: it is then recomputed.
   const Mat<T>& attention_output();
 
  private:
@@ -73,8 +73,8 @@ class OffsetAttention {
   void trans_columns(const typename ConvBnAct<T>::Folded& trans, const T* diff, const T* h, Index w, T* out,
                      Index ld_out);
   struct Scratch;
-  // Blocks [first, end) of one sample's queries: out (C × N) = (or, with accumulate, +=)
-  // Σ v_I · A_I, colsum (N) += Σ_{i∈I} A(i,j).  q, k: C/4 × N, v: C × N.
+  // Blocks [first, end) of one sample's queries: out (C × N) = Σ_I v_I · A_I and colsum (N)
+  // = Σ_I Σ_{i∈I} A(i,j), both overwritten.  q, k: C/4 × N, v: C × N.
   void attend_blocks(const Eigen::Ref<const Mat<T>>& q, const Eigen::Ref<const Mat<T>>& k,
                      const Eigen::Ref<const Mat<T>>& v, Index first, Index end, Eigen::Ref<Mat<T>> out,
                      Eigen::Ref<Vec<T>> colsum, Scratch& sc);
