@@ -64,6 +64,14 @@ void block_softmax_numerators(const Q& q_i, const K& k, E&& e, Vec<T>& row_max, 
   inv_sum = inv_sum.cwiseInverse();
 }
 
+// x_r = (v · A) · diag(1/s) in place, then diff = h − x_r (C × w each; diff may be xr itself):
+// the one way both the batched pass and the by-sample path finish the attention.
+template <class Xr, class S, class H, class D>
+void divide_and_subtract(Xr&& xr, const S& s, const H& h, D&& diff) {
+  xr.array().rowwise() /= s.array();
+  diff = h - xr;
+}
+
 // fn(first column, width) over parts of `cols` columns of `rows` values, on the pool
 // (elementwise passes).
 template <class Fn>
@@ -162,8 +170,8 @@ void OffsetAttention<T>::normalize(Index c0, Index w, const Mat<T>& h) {
       xr = acc(0);
       for (int l = 1; l < lanes; ++l) xr += acc(l);
     }
-    xr.array().rowwise() /= Eigen::Map<const RowVec<T>>(colsum_.data() + j0, len).array();
-    diff_.middleCols(j0, len) = h.middleCols(j0, len) - xr;
+    divide_and_subtract(xr, Eigen::Map<const RowVec<T>>(colsum_.data() + j0, len), h.middleCols(j0, len),
+                        diff_.middleCols(j0, len));
     j0 += len;
   }
 }
@@ -356,9 +364,7 @@ void OffsetAttention<T>::infer_by_sample(const Eigen::Ref<const Mat<T>>& x, cons
     attend_blocks(sc.qkv.topRows(c4), sc.qkv.middleRows(c4, c4), sc.qkv.bottomRows(c), 0, blocks, sc.diff,
                   colsum, sc);
     colsum.array() += T(kColumnEps);
-    // h − x_r with x_r = (v · A) · diag(1/s), in place
-    sc.diff.array().rowwise() /= colsum.transpose().array();
-    sc.diff = sc.h - sc.diff;
+    divide_and_subtract(sc.diff, colsum.transpose(), sc.h, sc.diff);  // h − x_r, in place
     trans_columns(trans, sc.diff.data(), sc.h.data(), n_, out.data() + col0 * out.outerStride(),
                   out.outerStride());
   });
