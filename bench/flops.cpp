@@ -108,13 +108,24 @@ std::vector<FlopTerm> flop_terms(const models::ModelConfig& m, long batch, long 
     c.gemm("backbone.linear2", m.hidden2, m.hidden1, b);
     c.gemm("backbone.linear3", m.feat, m.hidden2, b);
     skeleton_mlp(c, m, b);
-  } else if (m.model == "ptcnn-skin") {
+  } else if (m.model == "ptcnn-vote-skeleton" || m.model == "ptcnn-refine-skeleton") {
+    ptcnn_backbone(c, m, b, n);
+    const double s = m.npoint2;
+    c.gemm("vote_head.0", m.head_hidden, m.fuse, b * s);
+    c.gemm("vote_head.3", 4.0 * j, m.head_hidden, b * s);
+    c.add("vote(softmax, weighted sum)", 8.0 * j * s * b);
+    if (m.model == "ptcnn-refine-skeleton") {
+      c.gemm("refine_head.3", 4.0 * j, m.head_hidden, b * s);
+      c.add("refine vote(locality, softmax, weighted sum)", 16.0 * j * s * b);
+    }
+  } else if (m.model == "ptcnn-skin" || m.model == "ptcnn-bone-skin") {
     ptcnn_backbone(c, m, b, n);
     c.add("interpolation(k=" + std::to_string(m.interp_k) + ")",
           2.0 * m.interp_k * m.fuse * n * b, Grad::kInterp);
     mlp_encoder(c, "vertex_mlp", 3.0 + m.stem + m.fuse, m.skin_hidden, m.skin_feat, b * n);
     mlp_encoder(c, "joint_mlp", 3.0 + m.fuse, m.skin_hidden, m.skin_feat, b * j);
     c.add("similarity(J^T V)", 2.0 * j * m.skin_feat * n * b);
+    if (m.model == "ptcnn-bone-skin") c.add("bone_distance (~1.5 segments a joint)", 1.5 * 20.0 * j * n * b);
   } else {
     throw std::invalid_argument("flop_terms: unknown model \"" + m.model + "\"");
   }

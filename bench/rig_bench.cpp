@@ -72,6 +72,7 @@ struct Options {
   std::string mode = "infer";
   long batch = 1;
   long points = 1024;
+  long fuse = 0;  // 0: the full-size default; the served skeleton networks use 512
   int iters = 30;
   int min_iters = 3;
   double max_seconds = 10.0;
@@ -91,7 +92,7 @@ struct Options {
 [[noreturn]] void usage(const std::string& why) {
   std::fprintf(stderr,
                "rig-bench: %s\n"
-               "usage: rig-bench --model NAME --mode infer|train --batch B --points N\n"
+               "usage: rig-bench --model NAME --mode infer|train --batch B --points N [--fuse F]\n"
                "                 [--iters K] [--min-iters M] [--max-seconds S] [--warmup W]\n"
                "                 [--threads T] [--seed S] [--trace-allocs N] [--json]\n"
                "       rig-bench --sgemm M N K [--sgemm-impl eigen|engine] [--iters K]\n"
@@ -128,6 +129,7 @@ Options parse(int argc, char** argv) {
     else if (a == "--mode") o.mode = next("--mode");
     else if (a == "--batch") o.batch = parse_long(next("--batch"), "--batch", 1);
     else if (a == "--points") o.points = parse_long(next("--points"), "--points", 1);
+    else if (a == "--fuse") o.fuse = parse_long(next("--fuse"), "--fuse", 1);
     else if (a == "--iters") o.iters = static_cast<int>(parse_long(next("--iters"), "--iters", 1));
     else if (a == "--min-iters")
       o.min_iters = static_cast<int>(parse_long(next("--min-iters"), "--min-iters", 1));
@@ -345,6 +347,7 @@ int run_fma_peak(const Options& o, int threads) {
 int run_model(const Options& o, int threads) {
   ModelConfig config;  // full-size defaults
   config.model = o.model;
+  if (o.fuse > 0) config.fuse = static_cast<int>(o.fuse);
   const ModelKind kind = autorig::models::model_kind(o.model);  // throws on unknown names
   const bool train = o.mode == "train";
   if (o.points < config.npoint1)
@@ -441,6 +444,7 @@ int run_model(const Options& o, int threads) {
   j["mode"] = o.mode;
   j["batch"] = o.batch;
   j["points"] = o.points;
+  j["fuse"] = config.fuse;
   j["threads"] = threads;
   add_stats(j, ms, allocs);
   j["warmup"] = o.warmup;

@@ -25,6 +25,7 @@ add_executable(rigctl rigctl.cpp
   plot_job_command.cpp
   evaluate_command.cpp
   evaluate_files.cpp
+  template_rig.cpp
   export_model_command.cpp
   predict_job_command.cpp
   # [sources: one line a command above this marker]

@@ -2,10 +2,12 @@
 
 #include "client/evaluate_files.h"
 #include "client/flag_value.h"
+#include "client/template_rig.h"
 
 #include "core/models/model.h"
 #include "core/nn/checkpoint.h"
 #include "core/nn/thread_pool.h"
+#include "core/predict/mirror_average.h"
 #include "core/rig/skeleton.h"
 #include "core/train/dataset.h"
 #include "core/train/trainer.h"
@@ -27,61 +29,26 @@ namespace {
 using nn::Index;
 using nn::Mat;
 
-// The mean training skeleton, the same for every input.
-class TemplateSkeleton final : public models::SkeletonModel<float> {
- public:
-  explicit TemplateSkeleton(const rig::JointMatrix& mean) : SkeletonModel<float>(models::ModelConfig{}), mean_(mean) {}
-  const Mat<float>& forward(const Mat<float>&, Index batch, nn::Mode) override {
-    out_.resize(3, batch * rig::kNumJoints);  // 3 × (B·J)
-    for (Index b = 0; b < batch; ++b) out_.middleCols(b * rig::kNumJoints, rig::kNumJoints) = mean_;
-    return out_;
-  }
-  void backward(const Mat<float>&) override { throw std::logic_error("TemplateSkeleton has no backward"); }
+// The mean of the real training characters (of all, when there are only synthetic ones).
+rig::JointMatrix mean_training_skeleton(const train::Dataset& data) {
+  rig::JointMatrix mean = rig::JointMatrix::Zero();
+  const bool any_real = data.real_train > 0;
+  int count = 0;
+  for (const auto& c : data.train)
+    if (!c.synthetic || !any_real) mean += c.joints, ++count;
+  if (count == 0) throw std::runtime_error("evaluate: no training character for the template");
+  return mean / static_cast<float>(count);
+}
 
- private:
-  rig::JointMatrix mean_;
-  Mat<float> out_;
-};
-
-// Each point bound to the joint whose bone (segment to each child; the joint itself for a
-// leaf) is nearest.
-class NearestBoneSkin final : public models::SkinModel<float> {
- public:
-  NearestBoneSkin() : SkinModel<float>(models::ModelConfig{}) {}
-  const Mat<float>& forward(const Mat<float>& points, const Mat<float>& joints, Index batch, nn::Mode) override {
-    const Index J = rig::kNumJoints, N = points.cols() / batch;
-    out_.setZero(J, points.cols());  // J × (B·N)
-    for (Index b = 0; b < batch; ++b) {
-      const auto jb = joints.middleCols(b * J, J);
-      for (Index n = 0; n < N; ++n) {
-        const Eigen::Vector3f p = points.col(b * N + n);
-        float best = std::numeric_limits<float>::infinity();
-        Index arg = 0;
-        for (Index j = 0; j < J; ++j) {
-          bool leaf = true;
-          for (Index c = 0; c < J; ++c) {
-            if (rig::kParents[static_cast<std::size_t>(c)] != j) continue;
-            leaf = false;
-            const Eigen::Vector3f a = jb.col(j), ab = jb.col(c) - a;
-            const float t = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-12f), 0.0f, 1.0f);
-            const float d = (a + t * ab - p).squaredNorm();
-            if (d < best) best = d, arg = j;
-          }
-          if (leaf) {
-            const float d = (jb.col(j) - p).squaredNorm();
-            if (d < best) best = d, arg = j;
-          }
-        }
-        out_(arg, b * N + n) = 1;
-      }
-    }
-    return out_;
-  }
-  const Mat<float>& backward(const Mat<float>&) override { throw std::logic_error("NearestBoneSkin has no backward"); }
-
- private:
-  Mat<float> out_;
-};
+train::TrainConfig read_config(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument("evaluate: cannot read " + path);
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  if (j.is_discarded()) throw std::invalid_argument("evaluate: " + path + " is not JSON");
+  auto config = train::parse_train_config(j);
+  if (!config.ok()) throw std::invalid_argument("evaluate: " + std::string(config.status().message()));
+  return *std::move(config);
+}
 
 template <class M>
 std::unique_ptr<M> load(const std::string& path) {
@@ -107,30 +74,20 @@ nlohmann::json evaluate(const EvaluateOptions& o) {
   const std::string& config_path = o.config_path;
   const double repose = o.repose_deg;
   const bool use_template = o.use_template;
-  std::ifstream in(config_path);
-  if (!in) throw std::invalid_argument("evaluate: cannot read " + config_path);
-  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
-  if (j.is_discarded()) throw std::invalid_argument("evaluate: " + config_path + " is not JSON");
-  auto config = train::parse_train_config(j);
-  if (!config.ok()) throw std::invalid_argument("evaluate: " + std::string(config.status().message()));
-  config->validation.repose_angle_deg = repose;
+  train::TrainConfig config = read_config(config_path);
+  config.validation.repose_angle_deg = repose;
+  config.validation.skin_max_influences = o.max_influences;
+  config.validation.skin_min_weight = o.min_weight;
 
   nn::ThreadPool pool(std::max(1, o.threads));
-  auto data = train::load_dataset(config->data, &pool);
+  auto data = train::load_dataset(config.data, &pool);
   if (!data.ok()) throw std::runtime_error("evaluate: " + std::string(data.status().message()));
-  const auto samples = train::make_validation_samples(data->validation, *config);
+  const auto samples = train::make_validation_samples(data->validation, config);
 
   std::unique_ptr<models::SkeletonModel<float>> skeleton;
   std::unique_ptr<models::SkinModel<float>> skin;
   if (use_template) {
-    // The mean of the real training characters (of all, when there are only synthetic ones).
-    rig::JointMatrix mean = rig::JointMatrix::Zero();
-    const bool any_real = data->real_train > 0;
-    int count = 0;
-    for (const auto& c : data->train)
-      if (!c.synthetic || !any_real) mean += c.joints, ++count;
-    if (count == 0) throw std::runtime_error("evaluate: no training character for the template");
-    skeleton = std::make_unique<TemplateSkeleton>(mean / static_cast<float>(count));
+    skeleton = std::make_unique<TemplateSkeleton>(mean_training_skeleton(*data));
     skin = std::make_unique<NearestBoneSkin>();
   } else {
     skeleton = load<models::SkeletonModel<float>>(o.skeleton_path);
@@ -138,13 +95,27 @@ nlohmann::json evaluate(const EvaluateOptions& o) {
   }
   if (skeleton) skeleton->params().set_pool(&pool);
   if (skin) skin->params().set_pool(&pool);
+  models::SkeletonModel<float>* skeleton_used = skeleton.get();
+  models::SkinModel<float>* skin_used = skin.get();
+  std::unique_ptr<models::SkeletonModel<float>> mirrored_skeleton;
+  std::unique_ptr<models::SkinModel<float>> mirrored_skin;
+  if (o.mirror_average) {
+    skeleton_used = (mirrored_skeleton = std::make_unique<predict::MirrorAveragedSkeleton<float>>(*skeleton)).get();
+    if (skin) skin_used = (mirrored_skin = std::make_unique<predict::MirrorAveragedSkin<float>>(*skin)).get();
+  }
   train::SingleProcessCommunicator comm;
   const auto mode = skin ? train::TrainMode::kEndToEnd : train::TrainMode::kSkeleton;
   const auto metrics =
-      train::validate(samples, {skeleton.get(), skin.get(), nullptr}, mode, config->validation, comm);
+      train::validate(samples, {skeleton_used, skin_used, nullptr}, mode, config.validation, comm);
+  std::vector<std::string> names;
+  for (const auto& c : data->validation) names.push_back(c.name);
   return {{"config", config_path},
+          {"validation_characters", names},
           {"models", use_template ? nlohmann::json("template") : nlohmann::json({o.skeleton_path, o.skin_path})},
           {"repose_deg", repose},
+          {"mirror_average", o.mirror_average},
+          {"max_influences", o.max_influences},
+          {"min_weight", o.min_weight},
           {"characters", static_cast<std::int64_t>(samples.size())},
           {"metrics", metrics}};
 }
@@ -163,13 +134,24 @@ int run_evaluate(const std::vector<std::string>& args) {
     else if (args[i] == "--threads") o.threads = std::stoi(value());
     else if (args[i] == "--character") files.push_back(value());
     else if (args[i] == "--template") o.use_template = true;
+    else if (args[i] == "--mirror-average") o.mirror_average = true;
+    else if (args[i] == "--max-influences") o.max_influences = std::stoi(value());
+    else if (args[i] == "--min-weight") o.min_weight = std::stod(value());
     else if (args[i] == "--json") json_out = true;
     else throw std::invalid_argument("evaluate: unknown option " + args[i]);
   }
   if (!files.empty()) {
-    if (!o.config_path.empty() || o.use_template)
-      throw std::invalid_argument("evaluate: --character takes no --config or --template");
-    const nlohmann::json out = evaluate_files({files, o.skeleton_path, o.skin_path, o.repose_deg, 2025, o.threads});
+    if (o.config_path.empty() != !o.use_template)
+      throw std::invalid_argument("evaluate: --character takes --config only with --template (its training mean)");
+    EvaluateFilesOptions f{files, o.skeleton_path, o.skin_path, o.repose_deg, 2025, o.threads,
+                           o.mirror_average, o.max_influences, o.min_weight, std::nullopt};
+    if (o.use_template) {
+      nn::ThreadPool pool(std::max(1, o.threads));
+      auto data = train::load_dataset(read_config(o.config_path).data, &pool);
+      if (!data.ok()) throw std::runtime_error("evaluate: " + std::string(data.status().message()));
+      f.template_joints = mean_training_skeleton(*data);
+    }
+    const nlohmann::json out = evaluate_files(f);
     if (json_out) {
       std::printf("%s\n", out.dump(2).c_str());
       return 0;

@@ -26,9 +26,13 @@ struct EvaluateOptions {
   bool use_template = false;
   double repose_deg = 0;
   int threads = 1;
+  bool mirror_average = false;  // test-time symmetry (core/predict/mirror_average.h)
+  int max_influences = 0;       // skin pruning at the vertices (mesh::SkinTransferOptions)
+  double min_weight = 0;
 };
 
-// {"config", "models", "repose_deg", "characters", "metrics": {name: value}}.  Throws
+// {"config", "validation_characters": [names], "models", "repose_deg", "mirror_average",
+//  "max_influences", "min_weight", "characters", "metrics": {name: value}}.  Throws
 // std::invalid_argument / std::runtime_error with the reason.
 nlohmann::json evaluate(const EvaluateOptions& options);
 

@@ -1,5 +1,7 @@
 #include "client/evaluate_files.h"
 
+#include "client/template_rig.h"
+
 #include "core/mesh/import.h"
 #include "core/mesh/normalize.h"
 #include "core/nn/rng.h"
@@ -51,10 +53,17 @@ rig::Points3f found_columns(const rig::JointMatrix& joints, const JointFound& fo
 
 nlohmann::json evaluate_files(const EvaluateFilesOptions& o) {
   if (o.files.empty()) throw std::invalid_argument("evaluate: no --character file");
-  if (o.skeleton_path.empty() || o.skin_path.empty())
-    throw std::invalid_argument("evaluate: --character needs --skeleton and --skin checkpoints");
+  if (!o.template_joints && (o.skeleton_path.empty() || o.skin_path.empty()))
+    throw std::invalid_argument("evaluate: --character needs --skeleton and --skin checkpoints (or --template)");
   nn::ThreadPool pool(std::max(1, o.threads));
-  auto rigger = predict::Rigger::from_checkpoints(o.skeleton_path, o.skin_path, &pool);
+  predict::RiggerOptions rigger_options;
+  rigger_options.mirror_average = o.mirror_average;
+  rigger_options.transfer.max_influences = o.max_influences;
+  rigger_options.transfer.min_weight = o.min_weight;
+  absl::StatusOr<std::unique_ptr<predict::Rigger>> rigger =
+      o.template_joints ? std::make_unique<predict::Rigger>(std::make_unique<TemplateSkeleton>(*o.template_joints),
+                                                            std::make_unique<NearestBoneSkin>(), &pool, rigger_options)
+                        : predict::Rigger::from_checkpoints(o.skeleton_path, o.skin_path, &pool, rigger_options);
   if (!rigger.ok()) throw std::runtime_error("evaluate: " + std::string(rigger.status().message()));
 
   nlohmann::json characters = nlohmann::json::array();
@@ -100,7 +109,7 @@ nlohmann::json evaluate_files(const EvaluateFilesOptions& o) {
                           {"vertex_loss", vertex}});
   }
   const double count = static_cast<double>(o.files.size());
-  return {{"models", {o.skeleton_path, o.skin_path}},
+  return {{"models", o.template_joints ? nlohmann::json("template") : nlohmann::json({o.skeleton_path, o.skin_path})},
           {"repose_deg", o.repose_deg},
           {"characters", characters},
           {"mean", {{"j2j", sum_j2j / count}, {"skin_l1", sum_skin / count}, {"vertex_loss", sum_vertex / count}}}};

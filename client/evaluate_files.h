@@ -9,7 +9,11 @@
 // vertex_loss.  The missing joints are listed in the result.
 #pragma once
 
+#include "core/rig/posing.h"
+
 #include <nlohmann/json.hpp>
+
+#include <optional>
 
 #include <string>
 #include <vector>
@@ -22,6 +26,12 @@ struct EvaluateFilesOptions {
   double repose_deg = 0;                 // > 0: each file re-posed by its own rig first (root upright)
   std::uint64_t pose_seed = 2025;        // the re-pose draw
   int threads = 1;
+  bool mirror_average = false;           // test-time symmetry (RiggerOptions)
+  int max_influences = 0;                // skin pruning (mesh::SkinTransferOptions)
+  double min_weight = 0;
+  // The template floor instead of checkpoints: this mean skeleton (normalized cube) and
+  // nearest-bone skin (client/template_rig.h).
+  std::optional<rig::JointMatrix> template_joints;
 };
 
 // {"models", "repose_deg", "characters": [{file, vertices, missing_joints, j2j, skin_l1,

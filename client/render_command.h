@@ -7,6 +7,9 @@
 //   --synth SEED    a synthetic character (the generator options of `rigctl synth`)
 //   --weights       colour the surface by the skin weights (each joint its own colour)
 //   --size H        picture height in pixels (default 900)
+//   --repose DEG    first pose the character by its own rig (the competition's random pose
+//                   of up to DEG per joint, root upright; --pose-seed N, default 2025): for
+//                   a rigged result, how the predicted rig moves the mesh
 // Exit status: 0 written, 1 the input could not be read or the PNG written, 2 a bad command line.
 #pragma once
 

@@ -16,8 +16,8 @@ namespace fs = std::filesystem;
 namespace v1 = ::autorig::v1;
 namespace {
 
-constexpr const char* kDefaultSkeleton = "builtin:ptcnn-skeleton";
-constexpr const char* kDefaultSkin = "builtin:ptcnn-skin";
+const std::string kDefaultSkeleton = absl::StrCat("builtin:", models::kServedSkeletonModel);
+const std::string kDefaultSkin = absl::StrCat("builtin:", models::kServedSkinModel);
 
 absl::StatusOr<std::string> read_file(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);

@@ -6,7 +6,7 @@
 // model's artifact_id names it, so workers fetch the weights with FetchArtifact; otherwise
 // artifact_id is empty and workers use the registry's initialization.  Trained models
 // ("<job id>:<model>") are added by JobStore::finish.  The serving pair is persisted (default
-// builtin:ptcnn-skeleton + builtin:ptcnn-skin).
+// builtin:<models::kServedSkeletonModel> + builtin:<models::kServedSkinModel>).
 #pragma once
 
 #include "server/artifact_files.h"

@@ -89,7 +89,9 @@ int main(int argc, char** argv) {
                                        local_ranks(comm.size()));
   nn::ThreadPool pool(threads);
   const std::string rank_dir = (std::filesystem::path(options->cache_dir) / "scratch").string();
-  RiggerCache riggers(&pool, rank_dir, static_cast<std::size_t>(options->model_cache));
+  predict::RiggerOptions rigger_options;  // the served recipe (core/predict/rigger.h)
+  rigger_options.mirror_average = options->mirror_average;
+  RiggerCache riggers(&pool, rank_dir, static_cast<std::size_t>(options->model_cache), rigger_options);
   PredictRunner predict(comm, riggers);
   TrainRunnerOptions train_options;
   train_options.cache_dir = options->cache_dir;

@@ -20,6 +20,8 @@ std::string worker_usage() {
          "                        \"{rank}\" in D is replaced by the rank: one cache per rank)\n"
          "  --default-data D      data of jobs without a dataset (default <repo>/../shared/data/valid)\n"
          "  --model-cache N       model pairs kept loaded per rank (default 2)\n"
+         "  --mirror-average on|off  test-time symmetry: the networks also see the mirrored\n"
+         "                        cloud, twice the network work (default off)\n"
          "  --pull-wait-ms MS     long-poll wait (default 20000)\n"
          "  --heartbeat-ms MS     heartbeat interval (default: the server's)\n"
          "  --max-message-bytes N gRPC message limit (default 268435456)\n"
@@ -68,6 +70,10 @@ absl::StatusOr<WorkerOptions> parse_worker_options(const std::vector<std::string
     else if (a == "--cache-dir") o.cache_dir = v;
     else if (a == "--default-data") o.default_data = v;
     else if (a == "--model-cache") s = number(&o.model_cache, 1);
+    else if (a == "--mirror-average") {
+      if (v != "on" && v != "off") s = absl::InvalidArgumentError(absl::StrCat(a, ": '", v, "' is not on or off"));
+      o.mirror_average = v == "on";
+    }
     else if (a == "--pull-wait-ms") s = number(&o.pull_wait_ms, 0);
     else if (a == "--heartbeat-ms") s = number(&o.heartbeat_ms, 0);
     else if (a == "--max-message-bytes") s = number(&o.max_message_bytes, 1024);

@@ -19,6 +19,7 @@ struct WorkerOptions {
   std::string cache_dir;         // --cache-dir: fetched artifacts, datasets, job dirs
   std::string default_data;      // --default-data: the data of jobs without a dataset
   int model_cache = 2;           // --model-cache: model pairs kept loaded per rank
+  bool mirror_average = false;   // --mirror-average on|off (predict::RiggerOptions)
   std::int64_t pull_wait_ms = 20'000;      // --pull-wait-ms (the server caps it at 30 s)
   std::int64_t heartbeat_ms = 0;           // --heartbeat-ms; 0 = the server's interval
   int max_message_bytes = 256 << 20;       // --max-message-bytes

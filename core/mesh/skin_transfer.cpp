@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace autorig::mesh {
 
@@ -17,6 +18,9 @@ MatrixXf transfer_skin(const Matrix3Xf& points, const MatrixXf& point_skin,
                                 std::to_string(point_skin.cols()) + " columns for " +
                                 std::to_string(N) + " points");
   if (options.k < 1) throw std::invalid_argument("transfer_skin: k must be >= 1");
+  if (options.max_influences < 0) throw std::invalid_argument("transfer_skin: max_influences must be >= 0");
+  if (!(options.min_weight >= 0 && options.min_weight < 1))
+    throw std::invalid_argument("transfer_skin: min_weight must be in [0, 1)");
   const Eigen::Index k = std::min<Eigen::Index>(options.k, N);
 
   MatrixXf out(J, V);
@@ -38,7 +42,27 @@ MatrixXf transfer_skin(const Matrix3Xf& points, const MatrixXf& point_skin,
     for (Eigen::Index i = 0; i < k; ++i) s += w(i) * point_skin.col(idx[i]).cast<double>();
     out.col(v) = s.cast<float>();
   }
+  if (options.max_influences > 0 || options.min_weight > 0) prune_skin(out, options.max_influences, options.min_weight);
   return out;
+}
+
+void prune_skin(MatrixXf& skin, int max_influences, double min_weight) {
+  const Eigen::Index J = skin.rows();
+  const Eigen::Index keep = max_influences > 0 ? std::min<Eigen::Index>(max_influences, J) : J;
+  std::vector<Eigen::Index> order(static_cast<std::size_t>(J));
+  for (Eigen::Index v = 0; v < skin.cols(); ++v) {
+    auto col = skin.col(v);
+    for (Eigen::Index j = 0; j < J; ++j) order[static_cast<std::size_t>(j)] = j;
+    std::partial_sort(order.begin(), order.begin() + keep, order.end(),
+                      [&](Eigen::Index a, Eigen::Index b) { return col(a) > col(b); });
+    const float total = col.sum();
+    for (Eigen::Index r = 0; r < J; ++r) {
+      const Eigen::Index j = order[static_cast<std::size_t>(r)];
+      if (r >= keep || (r > 0 && col(j) < min_weight * total)) col(j) = 0;
+    }
+    const float kept = col.sum();
+    if (kept > 0) col *= total / kept;
+  }
 }
 
 }  // namespace autorig::mesh

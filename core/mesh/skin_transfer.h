@@ -19,10 +19,22 @@ struct SkinTransferOptions {
   // other neighbours, with relative weight ≈ eps · Σ 1/d_i (1e-5 to 1e-4 for a 1024-point
   // cloud in the normalized cube).  On: a vertex at distance exactly 0 takes that point's skin.
   bool snap_coincident = false;
+  // Pruning after the transfer (0 = off): a network's softmax leaves small weights on every
+  // joint, which move a vertex with bones it does not belong to.  Keep the `max_influences`
+  // largest weights of each vertex, drop those below `min_weight`, renormalize (the largest
+  // always stays).
+  int max_influences = 0;
+  double min_weight = 0;
 };
 
-// Throws std::invalid_argument on bad shapes, an empty cloud, or k < 1.
+// Throws std::invalid_argument on bad shapes, an empty cloud, k < 1, max_influences < 0 or
+// min_weight outside [0, 1).
 MatrixXf transfer_skin(const Matrix3Xf& points, const MatrixXf& point_skin,
                        const Matrix3Xf& vertices, const SkinTransferOptions& options = {});
+
+// The pruning of SkinTransferOptions on a skin J × V, in place: each column keeps its
+// max_influences (0 = all) largest weights that are at least min_weight of its sum (the
+// largest always), rescaled to the column's original sum.
+void prune_skin(MatrixXf& skin, int max_influences, double min_weight);
 
 }  // namespace autorig::mesh

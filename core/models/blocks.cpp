@@ -60,7 +60,7 @@ MlpEncoder<T>::MlpEncoder(nn::ParamStore<T>& store, const std::string& prefix, I
 
 template <class T>
 const Mat<T>& SimilaritySoftmax<T>::forward(const Mat<T>& v, const Mat<T>& jf, Index batch,
-                                            nn::ThreadPool* pool) {
+                                            nn::ThreadPool* pool, const Mat<T>* bias) {
   pool_ = pool;
   v_ = &v;
   jf_ = &jf;
@@ -70,7 +70,9 @@ const Mat<T>& SimilaritySoftmax<T>::forward(const Mat<T>& v, const Mat<T>& jf, I
   skin_.resize(j, v.cols());
   for (Index b = 0; b < batch; ++b) {
     auto s = skin_.middleCols(b * n, n);
-    nn::matmul(pool_, nn::Op::kT, jf.middleCols(b * j, j), nn::Op::kN, v.middleCols(b * n, n), s, scale);
+    if (bias != nullptr) s = bias->middleCols(b * n, n);
+    nn::matmul(pool_, nn::Op::kT, jf.middleCols(b * j, j), nn::Op::kN, v.middleCols(b * n, n), s, scale,
+               bias != nullptr ? T(1) : T(0));
     softmax_forward<T>(nn::Axis::kRows, s, s);
   }
   return skin_;
@@ -83,15 +85,14 @@ void SimilaritySoftmax<T>::backward(const Mat<T>& dskin) {
   const Index n = v.cols() / batch_, j = jf.cols() / batch_;
   const T scale = T(1) / std::sqrt(T(v.rows()));
   softmax_backward<T>(nn::Axis::kRows, skin_, dskin, dlogits_);
-  dlogits_ *= scale;
   dv_.resize(v.rows(), v.cols());
   djf_.resize(jf.rows(), jf.cols());
   for (Index b = 0; b < batch_; ++b) {
     const auto dl = dlogits_.middleCols(b * n, n);  // J × N
     auto dv = dv_.middleCols(b * n, n);
     auto djf = djf_.middleCols(b * j, j);
-    nn::matmul(pool_, nn::Op::kN, jf.middleCols(b * j, j), nn::Op::kN, dl, dv);
-    nn::matmul(pool_, nn::Op::kN, v.middleCols(b * n, n), nn::Op::kT, dl, djf);
+    nn::matmul(pool_, nn::Op::kN, jf.middleCols(b * j, j), nn::Op::kN, dl, dv, scale);
+    nn::matmul(pool_, nn::Op::kN, v.middleCols(b * n, n), nn::Op::kT, dl, djf, scale);
   }
 }
 

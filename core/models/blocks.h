@@ -59,16 +59,19 @@ class MlpEncoder {
   nn::ConvBnAct<T> l1_, l2_;
 };
 
-// skin(:, b·N + n) = softmax over joints of  Jf_bᵀ · V(:, b·N + n) / √d
-//   V: d × (B·N), Jf: d × (B·J) → skin: J × (B·N)
+// skin(:, b·N + n) = softmax over joints of  Jf_bᵀ · V(:, b·N + n) / √d [+ bias(:, b·N + n)]
+//   V: d × (B·N), Jf: d × (B·J), bias (optional): J × (B·N) → skin: J × (B·N)
 template <class T>
 class SimilaritySoftmax {
  public:
-  const Mat<T>& forward(const Mat<T>& v, const Mat<T>& jf, Index batch, nn::ThreadPool* pool);
-  // dskin: J × (B·N); afterwards dv(): d × (B·N), djf(): d × (B·J).
+  const Mat<T>& forward(const Mat<T>& v, const Mat<T>& jf, Index batch, nn::ThreadPool* pool,
+                        const Mat<T>* bias = nullptr);
+  // dskin: J × (B·N); afterwards dv(): d × (B·N), djf(): d × (B·J), dlogits(): J × (B·N)
+  // (the gradient of the bias).
   void backward(const Mat<T>& dskin);
   const Mat<T>& dv() const { return dv_; }
   const Mat<T>& djf() const { return djf_; }
+  const Mat<T>& dlogits() const { return dlogits_; }
 
  private:
   const Mat<T>* v_ = nullptr;

@@ -68,9 +68,15 @@ class SkinModel : public Model<T> {
 };
 
 // Registered names: pct-baseline-skeleton, pct-baseline-skin, ptcnn-skeleton,
-// ptcnn-noattn-skeleton, ptcnn-skin.  Unknown names throw std::invalid_argument
+// ptcnn-noattn-skeleton, ptcnn-vote-skeleton, ptcnn-refine-skeleton, ptcnn-skin,
+// ptcnn-bone-skin.  Unknown names throw std::invalid_argument
 // listing the known ones.
 const std::vector<std::string>& model_names();
+
+// The pair rig-server serves unless SetServingModel says otherwise (docs/model-card.md);
+// models/<name>.ckpt holds their trained parameters.
+inline constexpr const char* kServedSkeletonModel = "ptcnn-refine-skeleton";
+inline constexpr const char* kServedSkinModel = "ptcnn-bone-skin";
 ModelKind model_kind(const std::string& name);
 
 // Builds the model named config.model, parameters initialized from config.seed.

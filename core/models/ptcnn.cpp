@@ -3,6 +3,10 @@
 
 #include "core/nn/concat.h"
 #include "core/nn/grouping.h"
+#include "core/rig/skeleton.h"
+
+#include <stdexcept>
+#include <string>
 
 namespace autorig::models {
 
@@ -64,12 +68,19 @@ void PtcnnNoAttnSkeleton<T>::backward(const Mat<T>& djoints) {
 }
 
 template <class T>
-PtcnnSkin<T>::PtcnnSkin(const ModelConfig& c)
+PtcnnSkin<T>::PtcnnSkin(const ModelConfig& c, bool bone_prior)
     : SkinModel<T>(c),
       rng_(c.seed ^ 0xD7095u),
       backbone_(this->params_, c),
       vertex_mlp_(this->params_, "vertex_mlp", 3 + c.stem + c.fuse, c.skin_hidden, c.skin_feat),
-      joint_mlp_(this->params_, "joint_mlp", 3 + c.fuse, c.skin_hidden, c.skin_feat) {
+      joint_mlp_(this->params_, "joint_mlp", 3 + c.fuse, c.skin_hidden, c.skin_feat),
+      bone_distance_(rig::kParents) {
+  if (bone_prior) {
+    if (c.num_joints != rig::kNumJoints)
+      throw std::invalid_argument("ptcnn-bone-skin: the bones are rig::kParents' " +
+                                  std::to_string(rig::kNumJoints) + " joints, not " + std::to_string(c.num_joints));
+    bone_scale_id_ = this->params_.add("bone_prior.scale", 1, 1, nn::Init::kZero);
+  }
   this->params_.finalize(c.seed);
 }
 
@@ -112,7 +123,10 @@ const Mat<T>& PtcnnSkin<T>::forward(const Mat<T>& points, const Mat<T>& joints, 
   concat_broadcast<T>(joints, pool_.forward(fused, s_, mode, this->params_.pool()), j_, joint_in_);
   const Mat<T>& v = vertex_mlp_.forward(vertex_in_, mode);
   const Mat<T>& jf = joint_mlp_.forward(joint_in_, mode);
-  return similarity_.forward(v, jf, batch, this->params_.pool());
+  if (!bone_scale_id_) return similarity_.forward(v, jf, batch, this->params_.pool());
+  const T weight = kBonePriorUnit * this->params_.value(*bone_scale_id_)(0, 0);
+  bone_bias_ = -weight * bone_distance_.forward(points, joints, batch);
+  return similarity_.forward(v, jf, batch, this->params_.pool(), &bone_bias_);
 }
 
 template <class T>
@@ -131,6 +145,13 @@ const Mat<T>& PtcnnSkin<T>::backward(const Mat<T>& dskin) {
   df0_ = dvin.middleRows(3, stem);
   backbone_.backward(dfused_, &df0_);
   djoints_ = djin.topRows(3);
+  if (bone_scale_id_) {
+    // bias = −unit·θ·D: dθ = −unit·Σ dbias ⊙ D, dD = −unit·θ·dbias.
+    const Mat<T>& dbias = similarity_.dlogits();
+    const T theta = this->params_.value(*bone_scale_id_)(0, 0);
+    this->params_.grad(*bone_scale_id_)(0, 0) -= kBonePriorUnit * (dbias.array() * bone_distance_.distances().array()).sum();
+    djoints_ += bone_distance_.backward(-kBonePriorUnit * theta * dbias);
+  }
   return djoints_;
 }
 

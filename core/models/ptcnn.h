@@ -1,11 +1,14 @@
 #pragma once
 
 #include "core/models/blocks.h"
+#include "core/models/bone_distance.h"
 #include "core/models/model.h"
 #include "core/models/ptcnn_backbone.h"
 #include "core/nn/grouping.h"
 #include "core/nn/multihead_attention.h"
 #include "core/nn/pooling.h"
+
+#include <optional>
 
 namespace autorig::models {
 
@@ -48,10 +51,17 @@ class PtcnnNoAttnSkeleton final : public SkeletonModel<T> {
 
 // ptcnn-skin: per-point [xyz; f0; F interpolated from the 3 nearest sampled points] →
 // vertex_mlp → V; per-joint [joint; max-pooled F] → joint_mlp → Jf; softmax(Jfᵀ V / √d).
+// ptcnn-bone-skin (bone_prior): the same network and parameter names plus one scalar θ,
+// softmax(Jfᵀ V / √d − kBonePriorUnit·θ · D) with D the squared point-to-bone distances
+// (bone_distance.h).  θ starts at 0, so a trained ptcnn-skin is its exact starting point.
 template <class T>
 class PtcnnSkin final : public SkinModel<T> {
  public:
-  explicit PtcnnSkin(const ModelConfig& c);
+  // θ is stored in units of kBonePriorUnit: Adam moves a parameter by about lr per step, and
+  // the weight the distances need is in the hundreds (D ~ 1e-3..1e-2 in the unit cube).
+  static constexpr T kBonePriorUnit = T(1e4);
+
+  explicit PtcnnSkin(const ModelConfig& c, bool bone_prior = false);
   const Mat<T>& forward(const Mat<T>& points, const Mat<T>& joints, Index batch, Mode mode) override;
   const Mat<T>& backward(const Mat<T>& dskin) override;
   nn::Rng* dropout_rng() override { return &rng_; }
@@ -64,6 +74,9 @@ class PtcnnSkin final : public SkinModel<T> {
   nn::MaxPoolGroups<T> pool_;
   MlpEncoder<T> vertex_mlp_, joint_mlp_;
   SimilaritySoftmax<T> similarity_;
+  std::optional<nn::TensorId> bone_scale_id_;  // bone_prior.scale: 1 × 1
+  BoneDistance<T> bone_distance_;
+  Mat<T> bone_bias_;  // J × (B·N): −unit·θ·D
   Index n_ = 0, j_ = 0, s_ = 0;
   nn::IndexVec nearest_;
   nn::SearchScratch<T> search_;

@@ -1,6 +1,7 @@
 #include "core/models/model.h"
 #include "core/models/pct_baseline.h"
 #include "core/models/ptcnn.h"
+#include "core/models/ptcnn_vote.h"
 
 #include <stdexcept>
 
@@ -18,13 +19,15 @@ namespace {
 const std::vector<std::string>& model_names() {
   static const std::vector<std::string> names = {"pct-baseline-skeleton", "pct-baseline-skin",
                                                  "ptcnn-skeleton", "ptcnn-noattn-skeleton",
-                                                 "ptcnn-skin"};
+                                                 "ptcnn-vote-skeleton", "ptcnn-refine-skeleton", "ptcnn-skin",
+                                                 "ptcnn-bone-skin"};
   return names;
 }
 
 ModelKind model_kind(const std::string& name) {
-  if (name == "pct-baseline-skin" || name == "ptcnn-skin") return ModelKind::kSkin;
-  if (name == "pct-baseline-skeleton" || name == "ptcnn-skeleton" || name == "ptcnn-noattn-skeleton")
+  if (name == "pct-baseline-skin" || name == "ptcnn-skin" || name == "ptcnn-bone-skin") return ModelKind::kSkin;
+  if (name == "pct-baseline-skeleton" || name == "ptcnn-skeleton" || name == "ptcnn-noattn-skeleton" ||
+      name == "ptcnn-vote-skeleton" || name == "ptcnn-refine-skeleton")
     return ModelKind::kSkeleton;
   unknown(name);
 }
@@ -34,6 +37,8 @@ std::unique_ptr<SkeletonModel<T>> make_skeleton_model(const ModelConfig& c) {
   if (c.model == "pct-baseline-skeleton") return std::make_unique<PctBaselineSkeleton<T>>(c);
   if (c.model == "ptcnn-skeleton") return std::make_unique<PtcnnSkeleton<T>>(c);
   if (c.model == "ptcnn-noattn-skeleton") return std::make_unique<PtcnnNoAttnSkeleton<T>>(c);
+  if (c.model == "ptcnn-vote-skeleton") return std::make_unique<PtcnnVoteSkeleton<T>>(c);
+  if (c.model == "ptcnn-refine-skeleton") return std::make_unique<PtcnnVoteSkeleton<T>>(c, /*refine=*/true);
   if (model_kind(c.model) == ModelKind::kSkin)
     throw std::invalid_argument("model \"" + c.model + "\" is a skin model, not a skeleton model");
   unknown(c.model);
@@ -43,6 +48,7 @@ template <class T>
 std::unique_ptr<SkinModel<T>> make_skin_model(const ModelConfig& c) {
   if (c.model == "pct-baseline-skin") return std::make_unique<PctBaselineSkin<T>>(c);
   if (c.model == "ptcnn-skin") return std::make_unique<PtcnnSkin<T>>(c);
+  if (c.model == "ptcnn-bone-skin") return std::make_unique<PtcnnSkin<T>>(c, /*bone_prior=*/true);
   if (model_kind(c.model) == ModelKind::kSkeleton)
     throw std::invalid_argument("model \"" + c.model + "\" is a skeleton model, not a skin model");
   unknown(c.model);

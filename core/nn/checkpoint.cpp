@@ -7,6 +7,7 @@
 #include <unistd.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <atomic>
 #include <bit>
 #include <cerrno>
@@ -261,9 +262,8 @@ absl::Status save_checkpoint(const std::string& path, const CheckpointData& d) {
   if (absl::Status s = check_for_save(d); !s.ok()) return s;
   const bool f16 = d.param_storage == StorageDtype::kFloat16;
 
-  std::vector<std::uint16_t> half;
+  std::vector<std::uint16_t> half(f16 ? d.param_values.size() : 0);
   if (f16) {
-    half.resize(d.param_values.size());
     for (std::size_t i = 0; i < half.size(); ++i) {
       const float x = d.param_values[i];
       half[i] = float_to_half(x);
@@ -717,6 +717,36 @@ absl::Status restore_into(const CheckpointData& d, ParamStore<float>& store) {
   apply(*pc, d.param_values.data(), store.values());
   apply(*bc, d.buffer_values.data(), store.buffers());
   return absl::OkStatus();
+}
+
+absl::StatusOr<PartialRestore> restore_matching(const CheckpointData& d, ParamStore<float>& store) {
+  if (store.size() > 0 && store.values() == nullptr)
+    return absl::FailedPreconditionError("restore_matching: the parameter store is not finalized");
+  PartialRestore report;
+  auto copy_kind = [&](const std::vector<CheckpointTensor>& ckpt, const std::vector<float>& values,
+                       const std::vector<TensorSpec>& model, float* dst, absl::string_view kind) -> absl::Status {
+    std::unordered_map<std::string_view, std::pair<const CheckpointTensor*, Index>> by_name;
+    Index off = 0;
+    for (const CheckpointTensor& t : ckpt) {
+      by_name.emplace(t.name, std::make_pair(&t, off));
+      off += t.size();
+    }
+    if (static_cast<std::size_t>(off) != values.size())
+      return absl::FailedPreconditionError(absl::StrCat("checkpoint: ", kind, " tensors hold ", off,
+                                                        " elements but ", values.size(), " values are present"));
+    for (const TensorSpec& s : model) {
+      const auto it = by_name.find(s.name);
+      const bool fits = it != by_name.end() && it->second.first->rows == s.rows && it->second.first->cols == s.cols;
+      if (fits) std::copy_n(values.data() + it->second.second, s.size(), dst + s.offset);
+      (fits ? report.copied : report.kept).push_back(s.name);
+    }
+    return absl::OkStatus();
+  };
+  if (auto st = copy_kind(d.params, d.param_values, store.param_specs(), store.values(), "parameter"); !st.ok())
+    return st;
+  if (auto st = copy_kind(d.buffers, d.buffer_values, store.buffer_specs(), store.buffers(), "buffer"); !st.ok())
+    return st;
+  return report;
 }
 
 absl::Status restore_optimizer(const CheckpointData& d, const ParamStore<float>& store,

@@ -82,6 +82,14 @@ void capture_optimizer(const AdamOptimizer<float>& opt, CheckpointData& data);
 // unchanged on error.
 absl::Status restore_into(const CheckpointData& data, ParamStore<float>& store);
 
+// A warm start: copies every model tensor (parameter or buffer) whose name and shape the
+// checkpoint also holds; the others keep their values.  Reports what it copied and kept
+// (model tensor names, the store's order).  FailedPrecondition on a malformed tensor list.
+struct PartialRestore {
+  std::vector<std::string> copied, kept;
+};
+absl::StatusOr<PartialRestore> restore_matching(const CheckpointData& data, ParamStore<float>& store);
+
 // Restores moments and step into opt (whose size must be store.size()), mapped by name
 // like restore_into.  FailedPrecondition when the checkpoint has no optimizer state, a
 // different optimizer name, or a different architecture.

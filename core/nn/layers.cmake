@@ -7,6 +7,7 @@ target_sources(autorig_core PRIVATE
   nn/gemm.cpp
   nn/sgemm_avx512.cpp
   nn/grouping.cpp
+  nn/joint_vote.cpp
   nn/multihead_attention.cpp
   nn/offset_attention.cpp
   nn/point_transformer_last.cpp

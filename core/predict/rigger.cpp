@@ -4,6 +4,7 @@
 #include "core/mesh/sampler.h"
 #include "core/nn/checkpoint.h"
 #include "core/nn/rng.h"
+#include "core/predict/mirror_average.h"
 
 #include <absl/strings/str_cat.h>
 #include <nlohmann/json.hpp>
@@ -72,6 +73,9 @@ Rigger::Rigger(std::unique_ptr<models::SkeletonModel<float>> skeleton,
     : skeleton_(std::move(skeleton)), skin_(std::move(skin)), pool_(pool), options_(options) {
   if (skeleton_) skeleton_->params().set_pool(pool_);
   if (skin_) skin_->params().set_pool(pool_);
+  if (options_.mirror_average && skeleton_)
+    mirrored_skeleton_ = std::make_unique<MirrorAveragedSkeleton<float>>(*skeleton_);
+  if (options_.mirror_average && skin_) mirrored_skin_ = std::make_unique<MirrorAveragedSkin<float>>(*skin_);
 }
 
 absl::StatusOr<std::unique_ptr<Rigger>> Rigger::from_checkpoints(
@@ -132,12 +136,14 @@ absl::StatusOr<std::vector<RigResult>> Rigger::rig(std::span<const RigRequest> r
   // Joints 3 × (B·J), normalized: predicted, or the caller's.
   const auto t_network = Clock::now();
   nn::Mat<float> joints(3, B * J);
-  if (need_skeleton) joints = skeleton_->forward(points, B, nn::Mode::kInfer);
+  models::SkeletonModel<float>* skeleton = mirrored_skeleton_ ? mirrored_skeleton_.get() : skeleton_.get();
+  models::SkinModel<float>* skin = mirrored_skin_ ? mirrored_skin_.get() : skin_.get();
+  if (need_skeleton) joints = skeleton->forward(points, B, nn::Mode::kInfer);
   for (std::size_t i = 0; i < requests.size(); ++i)
     if (requests[i].joints)
       joints.middleCols(static_cast<Index>(i) * J, J) = frames[i].apply(*requests[i].joints);
   const nn::Mat<float>* point_skin = nullptr;  // J × (B·N)
-  if (skin_) point_skin = &skin_->forward(points, joints, B, nn::Mode::kInfer);
+  if (skin) point_skin = &skin->forward(points, joints, B, nn::Mode::kInfer);
   const double network_seconds = seconds_since(t_network);
 
   for (std::size_t i = 0; i < requests.size(); ++i) {

@@ -51,7 +51,12 @@ struct RigResult {
 struct RiggerOptions {
   std::int64_t num_points = 1024;     // sampled points per mesh (DESIGN.md)
   std::int64_t vertex_samples = 512;  // of which vertices
-  mesh::SkinTransferOptions transfer;
+  // The served skin is pruned to glTF's 4 influences a vertex, none below 0.15 of the sum
+  // (docs/model-card.md: a network's softmax leaves small weights on every joint).
+  mesh::SkinTransferOptions transfer{.max_influences = 4, .min_weight = 0.15};
+  // Test-time symmetry: each network also sees the mirrored cloud and the two results are
+  // averaged (core/predict/mirror_average.h); twice the network work.
+  bool mirror_average = false;
 };
 
 class Rigger {
@@ -78,6 +83,9 @@ class Rigger {
  private:
   std::unique_ptr<models::SkeletonModel<float>> skeleton_;
   std::unique_ptr<models::SkinModel<float>> skin_;
+  // With options.mirror_average: wrappers of the two models above, else null.
+  std::unique_ptr<models::SkeletonModel<float>> mirrored_skeleton_;
+  std::unique_ptr<models::SkinModel<float>> mirrored_skin_;
   nn::ThreadPool* pool_;
   RiggerOptions options_;
 };

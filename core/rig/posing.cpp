@@ -1,5 +1,6 @@
 #include "core/rig/posing.h"
 
+#include <cmath>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -29,6 +30,20 @@ PoseTransforms<double> forward_kinematics(const JointMatrix& joints,
 
 JointMatrix posed_joints(const JointMatrix& joints, const nn::Mat<float>& rotations) {
   return forward_kinematics(joints, rotations).posed_joints.cast<float>();
+}
+
+nn::Mat<float> part_scale_pose(std::span<const float> scales) {
+  if (scales.size() != static_cast<std::size_t>(kNumJoints))
+    throw std::invalid_argument("part_scale_pose: needs " + std::to_string(kNumJoints) + " scales, got " +
+                                std::to_string(scales.size()));
+  nn::Mat<float> pose = identity_pose();
+  for (int i = 0; i < kNumJoints; ++i) {
+    const float s = scales[static_cast<std::size_t>(i)];
+    if (!(s > 0) || !std::isfinite(s))
+      throw std::invalid_argument("part_scale_pose: scale of joint " + std::to_string(i) + " must be finite and > 0");
+    pose.middleCols(3 * i, 3) *= s;
+  }
+  return pose;
 }
 
 mesh::Matrix3Xf skin_vertices(const mesh::Matrix3Xf& rest,

@@ -17,6 +17,8 @@
 #include "core/rig/lbs.h"
 #include "core/rig/standard_rig.h"
 
+#include <span>
+
 namespace autorig::rig {
 
 using JointMatrix = Eigen::Matrix<float, 3, kNumJoints>;
@@ -27,6 +29,12 @@ nn::Mat<float> identity_pose(nn::Index joints = kNumJoints);
 // The competition's Asset.get_random_matrix_basis(angle_deg): axis-angle per joint
 // (U[0,1)³ − 0.5) · 2 · angle_deg · π/180, then Rodrigues, as float32 matrices.
 nn::Mat<float> random_pose_degrees(double angle_deg, nn::Rng& rng, nn::Index joints = kNumJoints);
+
+// Per-joint uniform scales in place of rotations: joint i's part (its subtree, and the
+// vertices skinned to it) scaled by scales[i] about joint i.  The LBS is affine in its
+// basis matrices, so skin_vertices and posed_joints take this like a pose: proportions
+// change while the skin still fits.  scales: kNumJoints values > 0 → 3 × (3·22).
+nn::Mat<float> part_scale_pose(std::span<const float> scales);
 
 // Forward kinematics: the global rotations, posed joints and skinning transforms of the
 // rig's joints under `rotations` (3 × 66).  Throws std::invalid_argument on bad shapes.

@@ -16,6 +16,13 @@ namespace autorig::rig {
 inline constexpr int kNumJoints = 22;
 inline constexpr int kRootJoint = 0;
 
+// Joint indices by name, in kJointNames' order.
+enum Joint : int {
+  kHips, kSpine, kChest, kUpperChest, kNeck, kHead,
+  kLShoulder, kLUpperArm, kLLowerArm, kLHand, kRShoulder, kRUpperArm, kRLowerArm, kRHand,
+  kLUpperLeg, kLLowerLeg, kLFoot, kLToe, kRUpperLeg, kRLowerLeg, kRFoot, kRToe,
+};
+
 inline constexpr std::array<std::string_view, kNumJoints> kJointNames = {
     "hips",        "spine",       "chest",       "upper_chest", "neck",       "head",
     "l_shoulder",  "l_upper_arm", "l_lower_arm", "l_hand",      "r_shoulder", "r_upper_arm",

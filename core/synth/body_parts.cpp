@@ -1,15 +1,13 @@
 #include "core/synth/body_parts.h"
 
+#include "core/rig/skeleton.h"
+
 #include <cmath>
 
 namespace autorig::synth {
 namespace {
 
-enum Joint : int {
-  kHips, kSpine, kChest, kUpperChest, kNeck, kHead,
-  kLShoulder, kLUpperArm, kLLowerArm, kLHand, kRShoulder, kRUpperArm, kRLowerArm, kRHand,
-  kLUpperLeg, kLLowerLeg, kLFoot, kLToe, kRUpperLeg, kRLowerLeg, kRFoot, kRToe,
-};
+using enum rig::Joint;
 
 double lerp(double a, double b, double t) { return a + (b - a) * t; }
 

@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -76,6 +77,21 @@ Sample make_sample(const Character& c, const SampleRequest& req, nn::Rng& rng) {
   };
   if (req.repose_angle_deg > 0) repose(req.repose_angle_deg, false);
   if (const AugmentConfig* a = req.augment) {
+    // Drawn only when enabled, so configs without it keep their streams.
+    if (a->proportion_probability > 0 && rng.uniform() < a->proportion_probability) {
+      std::array<float, rig::kNumJoints> scales;
+      scales.fill(1.0f);
+      scales[rig::kHead] = static_cast<float>(rng.uniform(0.9, a->head_scale_max));
+      const auto arms = static_cast<float>(rng.uniform(a->limb_scale_min, a->limb_scale_max));
+      const auto legs = static_cast<float>(rng.uniform(a->limb_scale_min, a->limb_scale_max));
+      for (int j : {rig::kLUpperArm, rig::kRUpperArm}) scales[static_cast<std::size_t>(j)] = arms;
+      for (int j : {rig::kLUpperLeg, rig::kRUpperLeg}) scales[static_cast<std::size_t>(j)] = legs;
+      const nn::Mat<float> pose = rig::part_scale_pose(scales);
+      work = rig::skin_vertices(*verts, c.skin, joints, pose);
+      joints = rig::posed_joints(joints, pose);
+      verts = &work;
+      changed = true;
+    }
     if (rng.uniform() < a->repose_probability) repose(a->repose_angle_deg, a->repose_root);
     if (rng.uniform() < a->mirror_probability) {
       if (verts != &work) work = *verts, verts = &work;

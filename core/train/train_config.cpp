@@ -53,6 +53,10 @@ void visit(AugmentConfig& c, Visitor&& v) {
   v("scale_min", c.scale_min);
   v("scale_max", c.scale_max);
   v("mirror_probability", c.mirror_probability);
+  v("proportion_probability", c.proportion_probability);
+  v("head_scale_max", c.head_scale_max);
+  v("limb_scale_min", c.limb_scale_min);
+  v("limb_scale_max", c.limb_scale_max);
 }
 
 template <class Visitor>
@@ -105,12 +109,15 @@ void visit(ValidationConfig& c, Visitor&& v) {
   v("vertex_loss_seed", c.vertex_loss_seed);
   v("sample_seed", c.sample_seed);
   v("repose_angle_deg", c.repose_angle_deg);
+  v("skin_max_influences", c.skin_max_influences);
+  v("skin_min_weight", c.skin_min_weight);
   v("best_metric", c.best_metric);
 }
 
 template <class Visitor>
 void visit_top(TrainConfig& c, Visitor&& v) {
   v("skeleton_checkpoint", c.skeleton_checkpoint);
+  v("init_checkpoint", c.init_checkpoint);
   v("seed", c.seed);
   v("epochs", c.epochs);
   v("batch_size", c.batch_size);
@@ -190,6 +197,11 @@ void validate_config(const TrainConfig& c) {
   require(finite(a.scale_min) && a.scale_min > 0 && finite(a.scale_max) && a.scale_max >= a.scale_min,
           "augment.scale_min", "needs 0 < scale_min <= scale_max");
   probability(a.mirror_probability, "augment.mirror_probability");
+  probability(a.proportion_probability, "augment.proportion_probability");
+  require(finite(a.head_scale_max) && a.head_scale_max >= 0.9, "augment.head_scale_max", "must be >= 0.9");
+  require(finite(a.limb_scale_min) && a.limb_scale_min > 0 && finite(a.limb_scale_max) &&
+              a.limb_scale_max >= a.limb_scale_min,
+          "augment.limb_scale_min", "needs 0 < limb_scale_min <= limb_scale_max");
 
   const auto& l = c.loss;
   non_negative(l.joint_mse, "loss.joint_mse");
@@ -234,6 +246,9 @@ void validate_config(const TrainConfig& c) {
   require(v.vertex_loss_poses >= 1, "validation.vertex_loss_poses", "must be >= 1");
   non_negative(v.vertex_loss_angle_deg, "validation.vertex_loss_angle_deg");
   non_negative(v.repose_angle_deg, "validation.repose_angle_deg");
+  require(v.skin_max_influences >= 0, "validation.skin_max_influences", "must be >= 0");
+  require(std::isfinite(v.skin_min_weight) && v.skin_min_weight >= 0 && v.skin_min_weight < 1,
+          "validation.skin_min_weight", "must be in [0, 1)");
 
   require(c.epochs >= 1, "epochs", "must be >= 1");
   require(c.batch_size >= 1, "batch_size", "must be >= 1");

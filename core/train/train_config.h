@@ -61,6 +61,12 @@ struct AugmentConfig {
   double scale_probability = 0.0;   // per-axis scale jitter before normalization
   double scale_min = 0.9, scale_max = 1.1;
   double mirror_probability = 0.0;  // x → −x with left/right joints (and skin rows) swapped
+  // Body proportions through the rig (rig::part_scale_pose), before the re-pose: the head
+  // scaled by U[0.9, head_scale_max] about the head joint, both arms by one U[limb_scale_min,
+  // limb_scale_max] and both legs by another, so big heads and short limbs are seen.
+  double proportion_probability = 0.0;
+  double head_scale_max = 1.6;
+  double limb_scale_min = 0.75, limb_scale_max = 1.1;
 };
 
 struct LossConfig {
@@ -109,6 +115,9 @@ struct ValidationConfig {
   std::uint64_t vertex_loss_seed = 2025;
   std::uint64_t sample_seed = 7;  // the (fixed) point clouds of the validation characters
   double repose_angle_deg = 0.0;  // > 0: validation characters re-posed by their own rig
+  // The predicted skin pruned at the vertices (mesh::SkinTransferOptions; 0 = off).
+  int skin_max_influences = 0;
+  double skin_min_weight = 0.0;
   // The metric that picks the best checkpoint (lower is better); "" = by mode: j2j for
   // skeleton, skin_l1 for skin, vertex_loss for end_to_end.
   std::string best_metric;
@@ -119,6 +128,10 @@ struct TrainConfig {
   models::ModelConfig model;       // skeleton or skin network (by mode)
   models::ModelConfig skin_model;  // end-to-end: the skin network
   std::string skeleton_checkpoint;  // skin mode: also evaluate on this model's joints
+  // A warm start: the trained network (the skeleton network in skeleton and end-to-end
+  // modes, the skin network in skin mode) starts from this checkpoint's tensors where
+  // name and shape match; the rest keep their initialization, the optimizer starts fresh.
+  std::string init_checkpoint;
   DataConfig data;
   AugmentConfig augment;
   LossConfig loss;

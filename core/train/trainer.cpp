@@ -173,6 +173,17 @@ absl::Status Run::build_models() {
   } catch (const std::invalid_argument& e) {
     return absl::InvalidArgumentError(std::string("train: ") + e.what());
   }
+  if (!c_.init_checkpoint.empty()) {
+    auto ck = nn::load_checkpoint(c_.init_checkpoint);
+    if (!ck.ok()) return absl::Status(ck.status().code(), "init_checkpoint: " + std::string(ck.status().message()));
+    auto report = nn::restore_matching(*ck, trainables_.front().model->params());
+    if (!report.ok()) return report.status();
+    if (report->copied.empty())
+      return absl::InvalidArgumentError("init_checkpoint: " + c_.init_checkpoint + " shares no tensor with " +
+                                        c_.model.model);
+    warn("init_checkpoint " + c_.init_checkpoint + ": " + std::to_string(report->copied.size()) +
+         " tensors copied, " + std::to_string(report->kept.size()) + " initialized");
+  }
   nn::AdamConfig ac;
   auto variant = nn::parse_variant(c_.optim.variant);
   if (!variant.ok()) return variant.status();

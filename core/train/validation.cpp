@@ -75,7 +75,10 @@ std::map<std::string, double> validate(const std::vector<Sample>& samples, const
       }
       auto skin_at_vertices = [&](const nn::Mat<float>& point_skin) {
         const mesh::MatrixXf ps = point_skin.middleCols(i * n, n);
-        return mesh::transfer_skin(s.points, ps, s.vertices);
+        mesh::SkinTransferOptions transfer;
+        transfer.max_influences = config.skin_max_influences;
+        transfer.min_weight = config.skin_min_weight;
+        return mesh::transfer_skin(s.points, ps, s.vertices, transfer);
       };
       switch (mode) {
         case TrainMode::kSkeleton:

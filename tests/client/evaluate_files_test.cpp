@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 
 namespace autorig::client {
@@ -55,6 +56,17 @@ TEST_F(EvaluateFilesTest, ScoresKayKitOnItsFoundJoints) {
   options_.repose_deg = 30;
   const nlohmann::json posed = evaluate_files(options_);
   EXPECT_NE(posed["characters"][0]["vertex_loss"].get<double>(), kaykit["vertex_loss"].get<double>());
+}
+
+TEST_F(EvaluateFilesTest, TemplateFloorStretchesTheMeanOverTheFile) {
+  options_.files = {kData + "/kaykit-manny/manny_med_mod.gltf"};
+  rig::JointMatrix mean = rig::JointMatrix::Zero();
+  mean.row(1).setLinSpaced(-0.9f, 0.9f);  // a column of joints up the middle of the cube
+  options_.template_joints = mean;
+  const nlohmann::json out = evaluate_files(options_);
+  EXPECT_EQ(out["models"], "template");
+  const double j2j = out["characters"][0]["j2j"].get<double>();
+  EXPECT_TRUE(std::isfinite(j2j) && j2j > 0.01) << out.dump();  // a line is not the mannequin's rig
 }
 
 TEST_F(EvaluateFilesTest, RefusesWhatItCannotScore) {

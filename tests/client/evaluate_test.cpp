@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -69,6 +70,19 @@ TEST_F(EvaluateTest, ScoresACheckpointAndNamesMissingInputs) {
   o.skeleton_path = (dir_ / "absent.ckpt").string();
   EXPECT_THROW(evaluate(o), std::runtime_error);
   EXPECT_THROW(evaluate(EvaluateOptions{}), std::invalid_argument);
+}
+
+TEST_F(EvaluateTest, MirrorAverageScoresTheAveragedJoints) {
+  EvaluateOptions o;
+  o.config_path = config_;
+  o.skeleton_path = checkpoint_;
+  const auto plain = evaluate(o);
+  o.mirror_average = true;
+  const auto averaged = evaluate(o);
+  EXPECT_TRUE(averaged["mirror_average"].get<bool>());
+  const double a = averaged["metrics"]["j2j"].get<double>(), p = plain["metrics"]["j2j"].get<double>();
+  EXPECT_TRUE(std::isfinite(a) && a > 0);
+  EXPECT_NE(a, p);  // an untrained network is far from symmetric
 }
 
 TEST_F(EvaluateTest, ExportModelWritesAHalfPrecisionModelThatLoads) {

@@ -77,6 +77,31 @@ TEST(SkinTransfer, BadInputIsRejected) {
   SkinTransferOptions zero;
   zero.k = 0;
   EXPECT_THROW(transfer_skin(l.points, l.skin, l.points, zero), std::invalid_argument);
+  SkinTransferOptions bad_prune;
+  bad_prune.max_influences = -1;
+  EXPECT_THROW(transfer_skin(l.points, l.skin, l.points, bad_prune), std::invalid_argument);
+  bad_prune.max_influences = 0;
+  bad_prune.min_weight = 1.0;
+  EXPECT_THROW(transfer_skin(l.points, l.skin, l.points, bad_prune), std::invalid_argument);
+}
+
+TEST(SkinTransfer, PruningKeepsTheLargestAndRescales) {
+  MatrixXf skin(5, 3);
+  skin.col(0) << 0.5f, 0.2f, 0.15f, 0.1f, 0.05f;  // max 2: 0.5, 0.2 → 5/7, 2/7
+  skin.col(1) << 0.05f, 0.05f, 0.9f, 0.0f, 0.0f;  // min 0.1: only 0.9 → 1
+  skin.col(2) << 0.2f, 0.2f, 0.2f, 0.2f, 0.2f;    // max 2 of five ties: two of 0.5
+  prune_skin(skin, 2, 0.1);
+  EXPECT_NEAR(skin(0, 0), 5.0f / 7, 1e-6f);
+  EXPECT_NEAR(skin(1, 0), 2.0f / 7, 1e-6f);
+  EXPECT_EQ(skin.col(0).tail(3).sum(), 0.0f);
+  EXPECT_NEAR(skin(2, 1), 1.0f, 1e-6f);
+  EXPECT_EQ((skin.col(1).array() > 0).count(), 1);
+  EXPECT_EQ((skin.col(2).array() > 0).count(), 2);
+  EXPECT_NEAR(skin.col(2).sum(), 1.0f, 1e-6f);
+  MatrixXf flat = MatrixXf::Constant(5, 1, 0.2f);  // all below 0.25 of the sum: the largest stays
+  prune_skin(flat, 0, 0.25);
+  EXPECT_EQ((flat.array() > 0).count(), 1);
+  EXPECT_NEAR(flat.sum(), 1.0f, 1e-6f);
 }
 
 }  // namespace

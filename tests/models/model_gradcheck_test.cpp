@@ -74,7 +74,8 @@ TEST_P(SkeletonModels, GradientsMatchCentralDifferences) {
 INSTANTIATE_TEST_SUITE_P(
     All, SkeletonModels,
     ::testing::Combine(::testing::Values("pct-baseline-skeleton", "ptcnn-skeleton",
-                                         "ptcnn-noattn-skeleton"),
+                                         "ptcnn-noattn-skeleton", "ptcnn-vote-skeleton",
+                                         "ptcnn-refine-skeleton"),
                        ::testing::Values(Mode::kTrain, Mode::kInfer)));
 
 class SkinModels : public ::testing::TestWithParam<std::tuple<std::string, Mode>> {};
@@ -82,6 +83,8 @@ class SkinModels : public ::testing::TestWithParam<std::tuple<std::string, Mode>
 TEST_P(SkinModels, GradientsMatchCentralDifferences) {
   const auto& [name, mode] = GetParam();
   auto model = make_skin_model<double>(reduced(name));
+  // ptcnn-bone-skin starts with the prior off (θ = 0); turned on, its path to the joints counts.
+  if (const auto* theta = model->params().find_param("bone_prior.scale")) model->params().values()[theta->offset] = 3e-4;
   const M points = random_matrix(3, kBatch * kPoints, 3);
   M joints = random_matrix(3, kBatch * 22, 4);
   const M& out = model->forward(points, joints, kBatch, mode);
@@ -101,7 +104,7 @@ TEST_P(SkinModels, GradientsMatchCentralDifferences) {
 }
 
 INSTANTIATE_TEST_SUITE_P(All, SkinModels,
-                         ::testing::Combine(::testing::Values("pct-baseline-skin", "ptcnn-skin"),
+                         ::testing::Combine(::testing::Values("pct-baseline-skin", "ptcnn-skin", "ptcnn-bone-skin"),
                                             ::testing::Values(Mode::kTrain, Mode::kInfer)));
 
 }  // namespace

@@ -8,8 +8,11 @@ namespace autorig::models {
 namespace {
 
 TEST(Registry, KnowsEveryNameAndItsKind) {
-  ASSERT_EQ(model_names().size(), 5u);
+  ASSERT_EQ(model_names().size(), 8u);
   EXPECT_EQ(model_kind("ptcnn-skin"), ModelKind::kSkin);
+  EXPECT_EQ(model_kind("ptcnn-bone-skin"), ModelKind::kSkin);
+  EXPECT_EQ(model_kind("ptcnn-vote-skeleton"), ModelKind::kSkeleton);
+  EXPECT_EQ(model_kind("ptcnn-refine-skeleton"), ModelKind::kSkeleton);
   EXPECT_EQ(model_kind("pct-baseline-skeleton"), ModelKind::kSkeleton);
   try {
     model_kind("pointnet");

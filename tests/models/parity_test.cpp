@@ -170,8 +170,8 @@ TEST(ModelParityCoverage, EveryModelHasAFixture) {
 
 INSTANTIATE_TEST_SUITE_P(AllModels, ModelParity,
                          ::testing::Values("pct-baseline-skeleton", "pct-baseline-skin",
-                                           "ptcnn-skeleton", "ptcnn-noattn-skeleton",
-                                           "ptcnn-skin"),
+                                           "ptcnn-skeleton", "ptcnn-noattn-skeleton", "ptcnn-vote-skeleton", "ptcnn-refine-skeleton",
+                                           "ptcnn-skin", "ptcnn-bone-skin"),
                          [](const ::testing::TestParamInfo<std::string>& param) {
                            std::string s = param.param;
                            for (char& ch : s)

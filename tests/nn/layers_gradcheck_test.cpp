@@ -7,6 +7,7 @@
 #include "core/nn/dense.h"
 #include "core/nn/fused_local_op.h"
 #include "core/nn/grouping.h"
+#include "core/nn/joint_vote.h"
 #include "core/nn/local_op.h"
 #include "core/nn/multihead_attention.h"
 #include "core/nn/offset_attention.h"
@@ -133,6 +134,16 @@ TEST_P(Modes, DropoutWithFixedMask) {
   // Reseed before every forward so the numerical derivative sees the same mask.
   check_layer(store, x, [&]() -> const M& { rng.reseed(3); return dp.forward(x, mode); },
               [&](const M& r) { return &dp.backward(r); }, "dropout");
+}
+
+TEST(JointVote, LogitsAndOffsets) {
+  ParamStore<double> none;
+  M votes = random_matrix(4 * 5, 2 * 7, 21, 2.0);  // J = 5, B = 2, S = 7
+  const M xyz = random_matrix(3, 2 * 7, 22);
+  JointVote<double> vote;
+  check_layer(
+      none, votes, [&]() -> const M& { return vote.forward(votes, xyz, 2); },
+      [&](const M& r) { return &vote.backward(r); }, "joint_vote");
 }
 
 TEST(Softmax, BothAxes) {

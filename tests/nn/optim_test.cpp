@@ -824,5 +824,28 @@ TEST_F(CheckpointTest, TensorsAreMatchedByNameNotByRegistrationOrder) {
   EXPECT_NE(opt->m()[0], opt_->m()[0]);
 }
 
+TEST_F(CheckpointTest, WarmStartCopiesWhatMatchesAndKeepsTheRest) {
+  ASSERT_TRUE(save_checkpoint(path_, data_).ok());
+  auto got = load_checkpoint(path_);
+  ASSERT_TRUE(got.ok());
+  ParamStore<float> s;  // conv1 and bn1 match; mlp.0.weight has another shape; a new head
+  const TensorId conv = s.add("backbone.conv1.weight", 8, 3, Init::kZero);
+  s.add("backbone.bn1.weight", 8, 1, Init::kOne);
+  s.add("backbone.bn1.bias", 8, 1, Init::kZero);
+  const TensorId wide = s.add("mlp.0.weight", 5, 8, Init::kOne);
+  const TensorId head = s.add("vote_head.3.weight", 2, 8, Init::kOne);
+  s.add_buffer("backbone.bn1.running_mean", 8, 1, Init::kZero);
+  s.finalize(0);
+  auto report = restore_matching(*got, s);
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_EQ(report->copied, (std::vector<std::string>{"backbone.conv1.weight", "backbone.bn1.weight",
+                                                      "backbone.bn1.bias", "backbone.bn1.running_mean"}));
+  EXPECT_EQ(report->kept, (std::vector<std::string>{"mlp.0.weight", "vote_head.3.weight"}));
+  EXPECT_EQ(s.value(conv), store_->value(0));
+  EXPECT_EQ(s.buffer(0), store_->buffer(0));
+  EXPECT_TRUE((s.value(wide).array() == 1.0f).all());
+  EXPECT_TRUE((s.value(head).array() == 1.0f).all());
+}
+
 }  // namespace
 }  // namespace autorig::nn

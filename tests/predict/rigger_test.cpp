@@ -14,10 +14,13 @@
 namespace autorig::predict {
 namespace {
 
+// The baseline's transfer (no pruning): an untrained network's near-uniform skin would be
+// pruned to its argmax, which ties can flip between otherwise equal runs.
 RiggerOptions small_cloud() {
   RiggerOptions o;
   o.num_points = 256;
   o.vertex_samples = 128;
+  o.transfer = {};
   return o;
 }
 
@@ -45,6 +48,21 @@ class RiggerTest : public ::testing::Test {
 };
 synth::SyntheticCharacter* RiggerTest::a_ = nullptr;
 synth::SyntheticCharacter* RiggerTest::b_ = nullptr;
+
+TEST_F(RiggerTest, TheServedSkinHasAtMostFourInfluencesAVertex) {
+  RiggerOptions served;  // the defaults: pruned
+  served.num_points = 256;
+  served.vertex_samples = 128;
+  auto rigger = std::make_unique<Rigger>(models::make_skeleton_model<float>(testing::tiny_model("ptcnn-skeleton")),
+                                         models::make_skin_model<float>(testing::tiny_model("ptcnn-skin")), nullptr,
+                                         served);
+  const RigRequest requests[] = {request(*a_)};
+  auto results = rigger->rig(requests);
+  ASSERT_TRUE(results.ok()) << results.status();
+  const auto& skin = (*results)[0].rig.skin;
+  EXPECT_LE((skin.array() > 0).colwise().count().maxCoeff(), 4);
+  EXPECT_LT((skin.colwise().sum().array() - 1).abs().maxCoeff(), 1e-5);
+}
 
 TEST_F(RiggerTest, RigsEveryVertexWithNormalizedSkin) {
   auto rigger = make_rigger();

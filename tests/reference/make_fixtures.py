@@ -156,6 +156,9 @@ def make_model_fixture(root, name, index):
     run = (lambda: model(points, joints)) if skin else (lambda: model(points))
 
     randomize_batchnorm(model, rng, run)
+    if hasattr(model, "bone_prior"):  # a weight of 2 on D: the prior visibly shapes the skin
+        with torch.no_grad():
+            model.bone_prior.scale.fill_(2.0 / oracle.BONE_PRIOR_UNIT)
     write_state(out, model)
 
     # Eval first, with the initial running statistics (eval does not change them).

@@ -45,9 +45,10 @@ DEFAULT_CONFIG = {
     "interp_k": 3,
 }
 
-SKELETON_MODELS = ("pct-baseline-skeleton", "ptcnn-skeleton", "ptcnn-noattn-skeleton")
-SKIN_MODELS = ("pct-baseline-skin", "ptcnn-skin")
-MODEL_NAMES = SKELETON_MODELS + SKIN_MODELS
+# A model's position here seeds its fixture (make_fixtures.py): new models go at the end.
+MODEL_NAMES = ("pct-baseline-skeleton", "ptcnn-skeleton", "ptcnn-noattn-skeleton",
+               "pct-baseline-skin", "ptcnn-skin", "ptcnn-vote-skeleton", "ptcnn-bone-skin",
+               "ptcnn-refine-skeleton")
 
 
 def full_config(overrides):
@@ -405,6 +406,54 @@ class PtcnnNoattnSkeleton(nn.Module):
         return self.mlp(g).reshape(points.shape[0], self.num_joints, 3)
 
 
+class PtcnnVoteSkeleton(nn.Module):
+    """Every sampled point votes for every joint: itself plus an offset, weighed by a
+    per-joint softmax over the sample's points (core/nn/joint_vote.h)."""
+    kind = "skeleton"
+
+    def __init__(self, cfg):
+        super().__init__()
+        j = cfg["num_joints"]
+        self.backbone = PtcnnBackbone(cfg)
+        self.vote_head = nn.Sequential(conv(cfg["fuse"], cfg["head_hidden"], bias=False),
+                                       nn.BatchNorm1d(cfg["head_hidden"]), nn.ReLU(),
+                                       conv(cfg["head_hidden"], 4 * j, bias=True))
+
+    def forward(self, points):  # (B, N, 3) → (B, J, 3)
+        fused, xyz2, _ = self.backbone(points)  # (B, fuse, S), (B, S, 3)
+        return joint_vote(self.vote_head(fused), xyz2)
+
+
+def joint_vote(votes, xyz, bias=None):
+    """votes (B, 4J, S), xyz (B, S, 3), bias (B, J, S) or None → joints (B, J, 3)."""
+    b, four_j, s = votes.shape
+    j = four_j // 4
+    logits = votes[:, :j, :] if bias is None else votes[:, :j, :] + bias
+    w = torch.softmax(logits, dim=2)  # (B, J, S): over the points
+    offsets = votes[:, j:, :].reshape(b, j, 3, s)  # (B, J, 3, S)
+    proposals = xyz.permute(0, 2, 1).unsqueeze(1) + offsets  # (B, J, 3, S)
+    return (proposals * w.unsqueeze(2)).sum(3)
+
+
+REFINE_SIGMA = 0.1  # PtcnnVoteSkeleton::kRefineSigma
+
+
+class PtcnnRefineSkeleton(PtcnnVoteSkeleton):
+    """A second vote from the same hidden features, biased to the points near the first
+    estimate: −|xyz_s − ĵ_j|² / (2σ²) on its logits."""
+
+    def __init__(self, cfg):
+        super().__init__(cfg)
+        self.refine_head = nn.ModuleDict({"3": conv(cfg["head_hidden"], 4 * cfg["num_joints"], bias=True)})
+
+    def forward(self, points):
+        fused, xyz2, _ = self.backbone(points)
+        h = self.vote_head[:3](fused)  # (B, head_hidden, S)
+        coarse = joint_vote(self.vote_head[3](h), xyz2)  # (B, J, 3)
+        locality = -((xyz2.unsqueeze(1) - coarse.unsqueeze(2)) ** 2).sum(-1) / (2 * REFINE_SIGMA ** 2)
+        return joint_vote(self.refine_head["3"](h), xyz2, locality)
+
+
 def interpolation_weights(points, sampled, k):
     """Inverse squared distance weights of each point (B, N, 3) over its k nearest sampled
     points (B, S, 3): idx (B, N, k), w (B, N, k) summing to 1.  Depends on xyz only."""
@@ -428,7 +477,7 @@ class PtcnnSkin(nn.Module):
         self.vertex_mlp = MLP(3 + cfg["stem"] + cfg["fuse"], cfg["skin_hidden"], cfg["skin_feat"])
         self.joint_mlp = MLP(3 + cfg["fuse"], cfg["skin_hidden"], cfg["skin_feat"])
 
-    def forward(self, points, joints):
+    def features(self, points, joints):  # → V (B, N, d), J (B, J, d)
         fused, xyz2, f0 = self.backbone(points)  # (B, fuse, S2), (B, S2, 3), (B, stem, N)
         idx, w = interpolation_weights(points, xyz2, self.cfg["interp_k"])
         nbr = gather_points(fused.permute(0, 2, 1), idx)  # (B, N, k, fuse)
@@ -437,7 +486,51 @@ class PtcnnSkin(nn.Module):
         g = fused.max(dim=2).values  # (B, fuse)
         nj = joints.shape[1]
         j = self.joint_mlp(torch.cat([joints, g.unsqueeze(1).expand(-1, nj, -1)], dim=-1))
-        return skin_softmax(v, j, self.cfg["skin_feat"])
+        return v, j
+
+    def forward(self, points, joints):
+        return skin_softmax(*self.features(points, joints), self.cfg["skin_feat"])
+
+
+# rig::kParents (core/rig/skeleton.h).
+PARENTS = (-1, 0, 1, 2, 3, 4, 3, 6, 7, 8, 3, 10, 11, 12, 0, 14, 15, 16, 0, 18, 19, 20)
+
+
+def bone_distances(points, joints):
+    """Squared distance of every point (B, N, 3) to every joint's bones (B, J, 3): the
+    segments to its children, the nearest one; a leaf, the joint itself → (B, N, J)."""
+    out = []
+    for j in range(joints.shape[1]):
+        children = [c for c, p in enumerate(PARENTS) if p == j] or [j]
+        a = joints[:, j:j + 1, :]  # (B, 1, 3)
+        best = None
+        for c in children:
+            ab = joints[:, c:c + 1, :] - a
+            len2 = (ab * ab).sum(-1, keepdim=True)  # (B, 1, 1)
+            t = ((points - a) * ab).sum(-1, keepdim=True) / torch.where(len2 > 0, len2, torch.ones_like(len2))
+            t = torch.where(len2 > 0, t.clamp(0.0, 1.0), torch.zeros_like(t))  # (B, N, 1)
+            d = ((a + t * ab - points) ** 2).sum(-1)  # (B, N)
+            best = d if best is None else torch.minimum(best, d)
+        out.append(best)
+    return torch.stack(out, dim=-1)
+
+
+BONE_PRIOR_UNIT = 1e4  # PtcnnSkin::kBonePriorUnit
+
+
+class PtcnnBoneSkin(PtcnnSkin):
+    """ptcnn-skin with a bone-distance prior on the logits: softmax(Jᵀ V / √d − unit·θ·D)."""
+
+    def __init__(self, cfg):
+        super().__init__(cfg)
+        self.bone_prior = nn.Module()
+        self.bone_prior.scale = nn.Parameter(torch.zeros(1, 1))
+
+    def forward(self, points, joints):
+        v, j = self.features(points, joints)
+        logits = torch.bmm(v, j.transpose(1, 2)) / math.sqrt(self.cfg["skin_feat"])
+        logits = logits - BONE_PRIOR_UNIT * self.bone_prior.scale[0, 0] * bone_distances(points, joints)
+        return torch.softmax(logits, dim=-1)
 
 
 _REGISTRY = {
@@ -445,6 +538,9 @@ _REGISTRY = {
     "pct-baseline-skin": PctBaselineSkin,
     "ptcnn-skeleton": PtcnnSkeleton,
     "ptcnn-noattn-skeleton": PtcnnNoattnSkeleton,
+    "ptcnn-vote-skeleton": PtcnnVoteSkeleton,
+    "ptcnn-refine-skeleton": PtcnnRefineSkeleton,
+    "ptcnn-bone-skin": PtcnnBoneSkin,
     "ptcnn-skin": PtcnnSkin,
 }
 

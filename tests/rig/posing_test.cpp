@@ -5,6 +5,7 @@
 
 #include <Eigen/Geometry>
 
+#include <array>
 #include <cmath>
 #include <stdexcept>
 
@@ -65,6 +66,34 @@ TEST(Posing, RootRotationTurnsEverythingAboutTheRoot) {
   const JointMatrix pj = posed_joints(j, root_rotation_only(r));
   const JointMatrix expected_j = (r * (j.colwise() - j.col(0))).colwise() + j.col(0);
   EXPECT_LT((pj - expected_j).cwiseAbs().maxCoeff(), 1e-6f);
+}
+
+TEST(Posing, PartScaleGrowsAPartAboutItsJointAndMovesItsSubtree) {
+  // Left upper arm scaled 1.5: its vertices move away from it by 1.5, the joints below it
+  // too, everything else stays.
+  const Matrix3Xf v = random_vertices(12, 4);
+  Eigen::MatrixXf s = Eigen::MatrixXf::Zero(kNumJoints, 12);
+  s.row(kLUpperArm).leftCols(6).setOnes();
+  s.row(kHips).rightCols(6).setOnes();
+  std::array<float, kNumJoints> scales;
+  scales.fill(1.0f);
+  scales[kLUpperArm] = 1.5f;
+  const JointMatrix j = chain_skeleton();
+  const nn::Mat<float> pose = part_scale_pose(scales);
+  const Matrix3Xf scaled = skin_vertices(v, s, j, pose);
+  const Eigen::Vector3f a = j.col(kLUpperArm);
+  const Matrix3Xf expected_arm = (1.5f * (v.leftCols(6).colwise() - a)).colwise() + a;
+  EXPECT_LT((scaled.leftCols(6) - expected_arm).cwiseAbs().maxCoeff(), 1e-5f);
+  EXPECT_LT((scaled.rightCols(6) - v.rightCols(6)).cwiseAbs().maxCoeff(), 1e-6f);
+  const JointMatrix pj = posed_joints(j, pose);
+  for (int k = 0; k < kNumJoints; ++k) {
+    const bool below = k == kLLowerArm || k == kLHand;
+    const Eigen::Vector3f want = below ? Eigen::Vector3f(a + 1.5f * (j.col(k) - a)) : Eigen::Vector3f(j.col(k));
+    EXPECT_LT((pj.col(k) - want).norm(), 1e-5f) << kJointNames[static_cast<std::size_t>(k)];
+  }
+  scales[kHead] = 0.0f;
+  EXPECT_THROW(part_scale_pose(scales), std::invalid_argument);
+  EXPECT_THROW(part_scale_pose(std::span<const float>(scales).first(3)), std::invalid_argument);
 }
 
 TEST(Posing, WeightsAreNormalizedByTheirSum) {

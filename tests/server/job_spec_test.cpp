@@ -1,5 +1,7 @@
 #include "server/job_spec.h"
 
+#include "core/models/model.h"
+
 #include "tests/server/test_dirs.h"
 
 #include <gtest/gtest.h>
@@ -100,8 +102,8 @@ TEST_F(JobSpecTest, ADatasetMustBeADatasetArtifact) {
 TEST_F(JobSpecTest, ABatchJobHasTheServingModelsPinnedWhenItNamesNone) {
   absl::StatusOr<v1::JobSpec> spec = validate_submit(batch(), *store_, *catalog_);
   ASSERT_TRUE(spec.ok()) << spec.status();
-  EXPECT_EQ(spec->batch_predict().skeleton_model_id(), "builtin:ptcnn-skeleton");
-  EXPECT_EQ(spec->batch_predict().skin_model_id(), "builtin:ptcnn-skin");
+  EXPECT_EQ(spec->batch_predict().skeleton_model_id(), std::string("builtin:") + models::kServedSkeletonModel);
+  EXPECT_EQ(spec->batch_predict().skin_model_id(), std::string("builtin:") + models::kServedSkinModel);
   EXPECT_EQ(spec->batch_predict().dataset_id(), "art-meshes");
   // Serving another pair changes what an empty id means, not an explicit one.
   ASSERT_TRUE(catalog_->set_serving("builtin:pct-baseline-skeleton", "").ok());

@@ -1,5 +1,6 @@
 #include "server/model_catalog.h"
 
+#include "core/models/model.h"
 #include "tests/server/test_dirs.h"
 
 #include <gtest/gtest.h>
@@ -18,7 +19,8 @@ class ModelCatalogTest : public ::testing::Test {
     files_ = std::move(*ArtifactFiles::open(dir_.path() / "data"));
     store_ = std::move(*JobStore::open(dir_.path() / "data" / "autorig.db", clock_, ids_));
     std::filesystem::create_directories(dir_.path() / "models");
-    std::ofstream(dir_.path() / "models" / "ptcnn-skeleton.ckpt", std::ios::binary) << "trained weights";
+    std::ofstream(dir_.path() / "models" / (std::string(models::kServedSkeletonModel) + ".ckpt"), std::ios::binary)
+        << "trained weights";
   }
   TempDir dir_;
   ManualClock clock_;
@@ -31,10 +33,10 @@ TEST_F(ModelCatalogTest, BuiltinsReferToCheckpointFilesOnceAndServeTheDefaults) 
   ModelCatalog catalog(*store_, *files_, ids_);
   ASSERT_TRUE(catalog.load(dir_.path() / "models").ok());
   const ServingModels serving = catalog.serving();
-  EXPECT_EQ(serving.skeleton_model_id, "builtin:ptcnn-skeleton");
-  EXPECT_EQ(serving.skin_model_id, "builtin:ptcnn-skin");
+  EXPECT_EQ(serving.skeleton_model_id, std::string("builtin:") + models::kServedSkeletonModel);
+  EXPECT_EQ(serving.skin_model_id, std::string("builtin:") + models::kServedSkinModel);
   ASSERT_FALSE(serving.skeleton_artifact_id.empty());
-  EXPECT_TRUE(serving.skin_artifact_id.empty());  // no ptcnn-skin.ckpt
+  EXPECT_TRUE(serving.skin_artifact_id.empty());  // no checkpoint of the skin model
   auto artifact = store_->artifact(serving.skeleton_artifact_id);
   ASSERT_TRUE(artifact.ok());
   EXPECT_EQ(artifact->sha256(), io::sha256_hex("trained weights"));
@@ -59,7 +61,7 @@ TEST_F(ModelCatalogTest, SetServingChecksIdsAndKindsAndPersists) {
   EXPECT_EQ(catalog.set_serving("builtin:ptcnn-skin", "").status().code(), absl::StatusCode::kInvalidArgument);
   auto version = catalog.set_serving("builtin:pct-baseline-skeleton", "");
   ASSERT_TRUE(version.ok()) << version.status();
-  EXPECT_EQ(version->skin_model_id(), "builtin:ptcnn-skin");
+  EXPECT_EQ(version->skin_model_id(), std::string("builtin:") + models::kServedSkinModel);
   ModelCatalog restarted(*store_, *files_, ids_);
   ASSERT_TRUE(restarted.load("").ok());
   EXPECT_EQ(restarted.serving().skeleton_model_id, "builtin:pct-baseline-skeleton");

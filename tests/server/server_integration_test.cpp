@@ -6,6 +6,7 @@
 #include "server/job_store.h"
 #include "server/server.h"
 #include "core/io/sha256.h"
+#include "core/models/model.h"
 #include "server/work_dispatcher.h"
 #include "tests/server/self_signed.h"
 #include "tests/server/test_dirs.h"
@@ -306,8 +307,8 @@ TEST_F(ServerIntegrationTest, PredictRoundTripThroughAFakeWorker) {
   ASSERT_EQ(response.joints_size(), 66);
   EXPECT_EQ(response.joints(1), 4.f);  // the worker saw the 4 vertices
   EXPECT_EQ(response.batch_size(), 1u);
-  EXPECT_EQ(response.model().skeleton_model_id(), "builtin:ptcnn-skeleton");
-  EXPECT_EQ(response.model().skin_model_id(), "builtin:ptcnn-skin");
+  EXPECT_EQ(response.model().skeleton_model_id(), std::string("builtin:") + models::kServedSkeletonModel);
+  EXPECT_EQ(response.model().skin_model_id(), std::string("builtin:") + models::kServedSkinModel);
   EXPECT_GT(response.timings().total_seconds(), 0.0);
   EXPECT_GE(response.timings().total_seconds(), response.timings().queue_seconds());
   EXPECT_DOUBLE_EQ(response.timings().compute_seconds(), 0.001);
@@ -598,7 +599,7 @@ TEST_F(ServerIntegrationTest, TrainingJobLeaseEventsWatchResumeAndFinish) {
     const grpc::Status status = rig_->SetServingModel(&context, set, &serving);
     ASSERT_TRUE(status.ok()) << status.error_message();
     EXPECT_EQ(serving.serving().skeleton_model_id(), job_id + ":ptcnn-skeleton");
-    EXPECT_EQ(serving.serving().skin_model_id(), "builtin:ptcnn-skin");
+    EXPECT_EQ(serving.serving().skin_model_id(), std::string("builtin:") + models::kServedSkinModel);
   }
   {
     grpc::ClientContext context;

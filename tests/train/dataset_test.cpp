@@ -137,6 +137,29 @@ TEST(Sample, ReposeRotateScaleRenormalize) {
   EXPECT_NEAR(l1 / l0, 1.0, 0.35);
 }
 
+TEST(Sample, ProportionsShortenTheLimbs) {
+  const Character c = tiny_character(13);
+  AugmentConfig aug;
+  aug.proportion_probability = 1.0;
+  aug.head_scale_max = 2.0;
+  aug.limb_scale_min = 0.5;
+  aug.limb_scale_max = 0.6;  // limbs at most 0.6 of their length
+  SampleRequest req;
+  req.augment = &aug;
+  req.points = 64;
+  req.vertex_samples = 32;
+  req.keep_vertices = 0;
+  nn::Rng rng(3);
+  const Sample s = make_sample(c, req, rng);
+  EXPECT_NEAR(s.vertices.cwiseAbs().maxCoeff(), 1.0f, 1e-4f);  // normalized again
+  // Relative to the spine (hips → chest), the legs are shorter: upper leg → foot.
+  auto ratio = [](const rig::JointMatrix& j) {
+    return (j.col(rig::kLFoot) - j.col(rig::kLUpperLeg)).norm() / (j.col(rig::kChest) - j.col(rig::kHips)).norm();
+  };
+  EXPECT_LT(ratio(s.joints), 0.65f * ratio(c.joints));
+  EXPECT_GT(ratio(s.joints), 0.45f * ratio(c.joints));
+}
+
 TEST(Sample, MirrorPartners) {
   mesh::Matrix3Xf p(3, 4);
   p << -0.5f, 0.5f, 0.0f, 0.3f,  //
