@@ -4,10 +4,27 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace autorig::models {
 
 using nn::Index;
+
+// Plain 3-vectors: Eigen's fixed-size ones mixed with dynamic column blocks trip GCC 12's
+// -Warray-bounds under AVX-512 (a false positive), and these loops are scalar anyway.
+template <class T>
+struct V3 {
+  T x, y, z;
+  V3 operator-(const V3& o) const { return {x - o.x, y - o.y, z - o.z}; }
+  V3 operator+(const V3& o) const { return {x + o.x, y + o.y, z + o.z}; }
+  V3 operator*(T s) const { return {x * s, y * s, z * s}; }
+  T dot(const V3& o) const { return x * o.x + y * o.y + z * o.z; }
+};
+
+template <class T>
+V3<T> column(const nn::Mat<T>& m, Index c) {
+  return {m(0, c), m(1, c), m(2, c)};
+}
 
 template <class T>
 BoneDistance<T>::BoneDistance(std::span<const int> parents) : bones_(parents.size()) {
@@ -37,18 +54,18 @@ const nn::Mat<T>& BoneDistance<T>::forward(const nn::Mat<T>& points, const nn::M
   nearest_.assign(static_cast<std::size_t>(J * points.cols()), 0);
   for (Index b = 0; b < batch; ++b)
     for (Index j = 0; j < J; ++j) {
-      const auto a = joints.col(b * J + j);
+      const V3<T> a = column(joints, b * J + j);
       for (Index n = 0; n < N; ++n) {
         const Index col = b * N + n;
-        const auto p = points.col(col);
+        const V3<T> p = column(points, col);
         T best = std::numeric_limits<T>::infinity(), best_t = 0;
         int arg = 0;
         for (int c : bones_[static_cast<std::size_t>(j)]) {
-          const auto e = joints.col(b * J + c);
-          const Eigen::Matrix<T, 3, 1> ab = e - a;
-          const T len2 = ab.squaredNorm();
+          const V3<T> ab = column(joints, b * J + c) - a;
+          const T len2 = ab.dot(ab);
           const T t = len2 > T(0) ? std::clamp((p - a).dot(ab) / len2, T(0), T(1)) : T(0);
-          const T d = (a + t * ab - p).squaredNorm();
+          const V3<T> q = a + ab * t - p;
+          const T d = q.dot(q);
           if (d < best) best = d, best_t = t, arg = c;
         }
         d_(j, col) = best;
@@ -71,17 +88,19 @@ const nn::Mat<T>& BoneDistance<T>::backward(const nn::Mat<T>& dd) {
   for (Index b = 0; b < batch_; ++b)
     for (Index n = 0; n < N; ++n) {
       const Index col = b * N + n;
-      const auto p = points_->col(col);
+      const V3<T> p = column(*points_, col);
       for (Index j = 0; j < J; ++j) {
         const T g = dd(j, col);
         if (g == T(0)) continue;
         const int c = nearest_[static_cast<std::size_t>(col * J + j)];
         const T t = t_(j, col);
-        const auto a = joints_->col(b * J + j);
-        const auto e = joints_->col(b * J + c);
-        const Eigen::Matrix<T, 3, 1> r = T(2) * g * (a + t * (e - a) - p);
-        djoints_.col(b * J + j) += (T(1) - t) * r;
-        djoints_.col(b * J + c) += t * r;
+        const V3<T> a = column(*joints_, b * J + j);
+        const V3<T> r = (a + (column(*joints_, b * J + c) - a) * t - p) * (T(2) * g);
+        for (const auto& [joint, share] : {std::pair{b * J + j, T(1) - t}, std::pair{b * J + c, t}}) {
+          djoints_(0, joint) += share * r.x;
+          djoints_(1, joint) += share * r.y;
+          djoints_(2, joint) += share * r.z;
+        }
       }
     }
   return djoints_;

@@ -88,8 +88,9 @@ TEST(Posing, PartScaleGrowsAPartAboutItsJointAndMovesItsSubtree) {
   const JointMatrix pj = posed_joints(j, pose);
   for (int k = 0; k < kNumJoints; ++k) {
     const bool below = k == kLLowerArm || k == kLHand;
-    const Eigen::Vector3f want = below ? Eigen::Vector3f(a + 1.5f * (j.col(k) - a)) : Eigen::Vector3f(j.col(k));
-    EXPECT_LT((pj.col(k) - want).norm(), 1e-5f) << kJointNames[static_cast<std::size_t>(k)];
+    const float k_scale = below ? 1.5f : 1.0f;  // the expected position: a + k·(joint − a)
+    for (int c = 0; c < 3; ++c)
+      EXPECT_NEAR(pj(c, k), a(c) + k_scale * (j(c, k) - a(c)), 1e-5f) << kJointNames[static_cast<std::size_t>(k)];
   }
   scales[kHead] = 0.0f;
   EXPECT_THROW(part_scale_pose(scales), std::invalid_argument);
