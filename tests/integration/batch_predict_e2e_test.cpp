@@ -13,6 +13,7 @@
 #include "core/io/zip_writer.h"
 #include "core/mesh/import.h"
 #include "core/mesh/zip_reader.h"
+#include "core/models/model.h"
 #include "core/rig/skeleton.h"
 
 #include <gtest/gtest.h>
@@ -26,6 +27,10 @@
 
 namespace autorig::itest {
 namespace {
+
+// The pair a batch job is pinned to when it names none: the served defaults.
+const std::string kServedSkeleton = std::string("builtin:") + models::kServedSkeletonModel;
+const std::string kServedSkin = std::string("builtin:") + models::kServedSkinModel;
 
 namespace fs = std::filesystem;
 namespace v1 = autorig::v1;
@@ -119,15 +124,15 @@ TEST_F(BatchPredictE2E, RigsEveryMeshOfAnUploadedZipIntoOneArchive) {
   }
   const v1::Job queued = get_job(*client_, job);
   EXPECT_EQ(queued.state(), v1::JOB_STATE_QUEUED);
-  EXPECT_EQ(queued.spec().batch_predict().skeleton_model_id(), "builtin:ptcnn-skeleton");
-  EXPECT_EQ(queued.spec().batch_predict().skin_model_id(), "builtin:ptcnn-skin");
+  EXPECT_EQ(queued.spec().batch_predict().skeleton_model_id(), kServedSkeleton);
+  EXPECT_EQ(queued.spec().batch_predict().skin_model_id(), kServedSkin);
   service_->start_workers();
   v1::Job end;
   const std::vector<v1::JobEvent> events = follow_to_end(*client_, job, &end);
   ASSERT_EQ(end.state(), v1::JOB_STATE_SUCCEEDED) << end.error() << "\n" << service_->logs_tail();
   EXPECT_TRUE(contiguous(events));
-  EXPECT_EQ(end.spec().batch_predict().skeleton_model_id(), "builtin:ptcnn-skeleton");
-  EXPECT_EQ(end.spec().batch_predict().skin_model_id(), "builtin:ptcnn-skin");
+  EXPECT_EQ(end.spec().batch_predict().skeleton_model_id(), kServedSkeleton);
+  EXPECT_EQ(end.spec().batch_predict().skin_model_id(), kServedSkin);
   EXPECT_EQ(end.progress().step(), 3);
   EXPECT_EQ(end.progress().steps(), 3);
 
@@ -157,8 +162,8 @@ TEST_F(BatchPredictE2E, RigsEveryMeshOfAnUploadedZipIntoOneArchive) {
   for (std::size_t i = 0; i < names.size(); ++i) {
     const nlohmann::json& f = by_file[names[i]];
     ASSERT_EQ(f["status"], "ok") << results.dump(2);
-    EXPECT_EQ(f["skeleton_model_id"], "builtin:ptcnn-skeleton");
-    EXPECT_EQ(f["skin_model_id"], "builtin:ptcnn-skin");
+    EXPECT_EQ(f["skeleton_model_id"], kServedSkeleton);
+    EXPECT_EQ(f["skin_model_id"], kServedSkin);
     const std::string stem = f["stem"];
     absl::StatusOr<mesh::RiggedAsset> local = mesh::import_asset(avatars[i].string());
     ASSERT_TRUE(local.ok()) << local.status();
