@@ -17,6 +17,7 @@
 #include <limits>
 #include <string_view>
 #include <system_error>
+#include <tuple>
 #include <unordered_map>
 #include <utility>
 
@@ -722,30 +723,33 @@ absl::Status restore_into(const CheckpointData& d, ParamStore<float>& store) {
 absl::StatusOr<PartialRestore> restore_matching(const CheckpointData& d, ParamStore<float>& store) {
   if (store.size() > 0 && store.values() == nullptr)
     return absl::FailedPreconditionError("restore_matching: the parameter store is not finalized");
+  // Both tensor lists are checked before anything is copied: on error the store is unchanged.
+  for (const auto& [ckpt, n_values, kind] : {std::tuple{&d.params, d.param_values.size(), "parameter"},
+                                             std::tuple{&d.buffers, d.buffer_values.size(), "buffer"}}) {
+    Index total = 0;
+    for (const CheckpointTensor& t : *ckpt) total += t.size();
+    if (static_cast<std::size_t>(total) != n_values)
+      return absl::FailedPreconditionError(absl::StrCat("checkpoint: ", kind, " tensors hold ", total,
+                                                        " elements but ", n_values, " values are present"));
+  }
   PartialRestore report;
   auto copy_kind = [&](const std::vector<CheckpointTensor>& ckpt, const std::vector<float>& values,
-                       const std::vector<TensorSpec>& model, float* dst, absl::string_view kind) -> absl::Status {
+                       const std::vector<TensorSpec>& model, float* dst) {
     std::unordered_map<std::string_view, std::pair<const CheckpointTensor*, Index>> by_name;
     Index off = 0;
     for (const CheckpointTensor& t : ckpt) {
       by_name.emplace(t.name, std::make_pair(&t, off));
       off += t.size();
     }
-    if (static_cast<std::size_t>(off) != values.size())
-      return absl::FailedPreconditionError(absl::StrCat("checkpoint: ", kind, " tensors hold ", off,
-                                                        " elements but ", values.size(), " values are present"));
     for (const TensorSpec& s : model) {
       const auto it = by_name.find(s.name);
       const bool fits = it != by_name.end() && it->second.first->rows == s.rows && it->second.first->cols == s.cols;
       if (fits) std::copy_n(values.data() + it->second.second, s.size(), dst + s.offset);
       (fits ? report.copied : report.kept).push_back(s.name);
     }
-    return absl::OkStatus();
   };
-  if (auto st = copy_kind(d.params, d.param_values, store.param_specs(), store.values(), "parameter"); !st.ok())
-    return st;
-  if (auto st = copy_kind(d.buffers, d.buffer_values, store.buffer_specs(), store.buffers(), "buffer"); !st.ok())
-    return st;
+  copy_kind(d.params, d.param_values, store.param_specs(), store.values());
+  copy_kind(d.buffers, d.buffer_values, store.buffer_specs(), store.buffers());
   return report;
 }
 

@@ -84,7 +84,8 @@ absl::Status restore_into(const CheckpointData& data, ParamStore<float>& store);
 
 // A warm start: copies every model tensor (parameter or buffer) whose name and shape the
 // checkpoint also holds; the others keep their values.  Reports what it copied and kept
-// (model tensor names, the store's order).  FailedPrecondition on a malformed tensor list.
+// (model tensor names, the store's order).  FailedPrecondition on a malformed tensor list,
+// with the store unchanged.
 struct PartialRestore {
   std::vector<std::string> copied, kept;
 };
