@@ -21,12 +21,11 @@ const Mat<T>& PtcnnVoteSkeleton<T>::forward(const Mat<T>& points, Index batch, M
   const Mat<T>& coarse = vote_.forward(votes_.forward(h), xyz, batch);
   if (!refine_votes_) return coarse;
   const Index J = coarse.cols() / batch, S = xyz.cols() / batch;
-  const T kappa = T(1) / (T(2) * kRefineSigma * kRefineSigma);
   locality_.resize(J, batch * S);
   for (Index b = 0; b < batch; ++b)
     for (Index j = 0; j < J; ++j)
       locality_.block(j, b * S, 1, S) =
-          -kappa * (xyz.middleCols(b * S, S).colwise() - coarse.col(b * J + j)).colwise().squaredNorm();
+          -kRefineKappa * (xyz.middleCols(b * S, S).colwise() - coarse.col(b * J + j)).colwise().squaredNorm();
   return refine_vote_.forward(refine_votes_->forward(h), xyz, batch, &locality_);
 }
 
@@ -39,7 +38,6 @@ void PtcnnVoteSkeleton<T>::backward(const Mat<T>& djoints) {
   const Mat<T>& dvotes2 = refine_vote_.backward(djoints);  // its first J rows: d locality
   const Mat<T>& xyz = backbone_.sampled_xyz();
   const Index J = dvotes2.rows() / 4, batch = djoints.cols() / J, S = xyz.cols() / batch;
-  const T kappa = T(1) / (T(2) * kRefineSigma * kRefineSigma);
   // bias_js = −κ|x_s − ĵ_j|²  ⇒  dĵ_j = −2κ Σ_s dbias_js (ĵ_j − x_s).
   const Mat<T>& coarse = vote_.output();
   dcoarse_.resize(3, batch * J);
@@ -47,7 +45,7 @@ void PtcnnVoteSkeleton<T>::backward(const Mat<T>& djoints) {
     for (Index j = 0; j < J; ++j) {
       const auto g = dvotes2.block(j, b * S, 1, S);  // 1 × S
       dcoarse_.col(b * J + j) =
-          -T(2) * kappa * (coarse.col(b * J + j) * g.sum() - xyz.middleCols(b * S, S) * g.transpose());
+          -T(2) * kRefineKappa * (coarse.col(b * J + j) * g.sum() - xyz.middleCols(b * S, S) * g.transpose());
     }
   dhidden_ = refine_votes_->backward(dvotes2);
   dhidden_ += votes_.backward(vote_.backward(dcoarse_));

@@ -25,6 +25,7 @@ template <class T>
 class PtcnnVoteSkeleton final : public SkeletonModel<T> {
  public:
   static constexpr T kRefineSigma = T(0.1);  // in the normalized cube: about a limb's width
+  static constexpr T kRefineKappa = T(1) / (T(2) * kRefineSigma * kRefineSigma);  // 1/(2σ²)
 
   explicit PtcnnVoteSkeleton(const ModelConfig& c, bool refine = false);
   const Mat<T>& forward(const Mat<T>& points, Index batch, Mode mode) override;

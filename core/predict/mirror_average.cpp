@@ -20,11 +20,11 @@ void with_mirror(const nn::Mat<T>& x, nn::Mat<T>& both) {
   both.row(0).tail(m) *= T(-1);
 }
 
-// The mirror of joints 3 × (B·J): joint j of the mirror image is joint mirror(j), x negated.
-template <class T>
-void mirror_joints(const nn::Mat<T>& joints, Index batch, nn::Mat<T>& out) {
+// The mirror of joints 3 × (B·J) into out (3 × (B·J), not aliasing joints): joint j of the
+// mirror image is joint mirror(j), x negated.
+template <class T, class In, class Out>
+void mirror_joints(const In& joints, Index batch, Out&& out) {
   const Index J = rig::kNumJoints;
-  out.resize(3, batch * J);
   for (Index b = 0; b < batch; ++b)
     for (Index j = 0; j < J; ++j) {
       out.col(b * J + j) = joints.col(b * J + rig::kMirrorJoint[static_cast<std::size_t>(j)]);
@@ -46,6 +46,7 @@ const nn::Mat<T>& MirrorAveragedSkeleton<T>::forward(const nn::Mat<T>& points, I
   const nn::Mat<T>& out = inner_->forward(both_, 2 * batch, mode);  // 3 × (2B·J)
   check_joints(out.rows(), out.cols(), 2 * batch);
   const Index half = batch * rig::kNumJoints;
+  joints_.resize(3, half);
   mirror_joints<T>(out.rightCols(half), batch, joints_);
   joints_ = T(0.5) * (joints_ + out.leftCols(half));
   return joints_;
@@ -64,9 +65,7 @@ const nn::Mat<T>& MirrorAveragedSkin<T>::forward(const nn::Mat<T>& points, const
   with_mirror(points, both_points_);
   both_joints_.resize(3, 2 * batch * J);
   both_joints_.leftCols(batch * J) = joints;
-  nn::Mat<T> mirrored;
-  mirror_joints<T>(joints, batch, mirrored);
-  both_joints_.rightCols(batch * J) = mirrored;
+  mirror_joints<T>(joints, batch, both_joints_.rightCols(batch * J));
   const nn::Mat<T>& out = inner_->forward(both_points_, both_joints_, 2 * batch, mode);  // J × (2B·N)
   if (out.rows() != J || out.cols() != 2 * half)
     throw std::invalid_argument("mirror average: the skin model gave " + std::to_string(out.rows()) + "x" +

@@ -118,17 +118,22 @@ TEST(Sample, MirrorSwapsLeftAndRight) {
     EXPECT_EQ(s.vertex_skin.row(j), c.skin.row(rig::mirror_joint(j))) << j;
 }
 
-TEST(Sample, ReposeRotateScaleRenormalize) {
-  const Character c = tiny_character(13);
-  AugmentConfig aug;
-  aug.repose_probability = aug.rotate_probability = aug.scale_probability = 1.0;
+// 64 points (32 vertices), every vertex kept, augmented by `aug`, drawn from seed `seed`.
+Sample augmented_sample(const Character& c, const AugmentConfig& aug, std::uint64_t seed) {
   SampleRequest req;
   req.augment = &aug;
   req.points = 64;
   req.vertex_samples = 32;
   req.keep_vertices = 0;
-  nn::Rng rng(2);
-  const Sample s = make_sample(c, req, rng);
+  nn::Rng rng(seed);
+  return make_sample(c, req, rng);
+}
+
+TEST(Sample, ReposeRotateScaleRenormalize) {
+  const Character c = tiny_character(13);
+  AugmentConfig aug;
+  aug.repose_probability = aug.rotate_probability = aug.scale_probability = 1.0;
+  const Sample s = augmented_sample(c, aug, 2);
   EXPECT_NEAR(s.vertices.cwiseAbs().maxCoeff(), 1.0f, 1e-4f);  // normalized again
   EXPECT_GT((s.joints - c.joints).cwiseAbs().maxCoeff(), 1e-2f);
   // Bone lengths change only by the (≤ 10 % per axis) scale and renormalization, not by posing.
@@ -144,13 +149,7 @@ TEST(Sample, ProportionsShortenTheLimbs) {
   aug.head_scale_max = 2.0;
   aug.limb_scale_min = 0.5;
   aug.limb_scale_max = 0.6;  // limbs at most 0.6 of their length
-  SampleRequest req;
-  req.augment = &aug;
-  req.points = 64;
-  req.vertex_samples = 32;
-  req.keep_vertices = 0;
-  nn::Rng rng(3);
-  const Sample s = make_sample(c, req, rng);
+  const Sample s = augmented_sample(c, aug, 3);
   EXPECT_NEAR(s.vertices.cwiseAbs().maxCoeff(), 1.0f, 1e-4f);  // normalized again
   // Relative to the spine (hips → chest), the legs are shorter: upper leg → foot.
   auto ratio = [](const rig::JointMatrix& j) {
