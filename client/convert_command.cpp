@@ -2,6 +2,7 @@
 
 #include "client/flag_value.h"
 #include "core/io/npz_writer.h"
+#include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/import.h"
 #include "core/mesh/normalize.h"
 #include "core/rig/map_rig.h"
@@ -10,6 +11,8 @@
 #include <cctype>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <stdexcept>
 
 namespace autorig::client {
@@ -42,18 +45,45 @@ void write_npz(const ConvertConfig& c, const mesh::RiggedAsset& asset, const rig
   if (!st.ok()) fail(std::string(st.message()));
 }
 
+void report(std::int64_t truncated, double max_dropped, std::int64_t unweighted, int influences) {
+  if (truncated > 0)
+    std::printf("  %lld vertices had more than %d influences (largest share dropped %.4f)\n",
+                static_cast<long long>(truncated), influences, max_dropped);
+  if (unweighted > 0)
+    std::printf("  %lld vertices had no weight; bound to their nearest joint\n", static_cast<long long>(unweighted));
+}
+
+void write_bytes(const std::string& path, const std::string& bytes) {
+  std::ofstream f(path, std::ios::binary | std::ios::trunc);
+  if (!f) fail(path + ": cannot open for writing");
+  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  if (!f.flush()) fail(path + ": write failed");
+}
+
+// A glTF / GLB / VRM input comes back as its own scene with the rig added
+// (core/mesh/gltf_rig_export.h); other formats as the merged mesh.
 void write_glb(const ConvertConfig& c, const mesh::RiggedAsset& asset, const rig::StandardRig& r) {
+  if (!c.normalize) {
+    std::ifstream in(c.in, std::ios::binary);
+    std::ostringstream text;
+    text << in.rdbuf();
+    const std::string bytes = std::move(text).str();
+    if (mesh::is_gltf_family(bytes)) {
+      const auto dir = std::filesystem::path(c.in).parent_path().string();
+      auto out = mesh::export_rigged_gltf(bytes, dir.empty() ? "." : dir, c.in, r, {c.naming, c.influences});
+      if (!out.ok()) fail(std::string(out.status().message()));
+      for (const auto& w : out->warnings) std::printf("  warning: %s\n", w.c_str());
+      write_bytes(c.out, out->glb);
+      report(out->truncated_vertices, out->max_dropped_weight, out->unweighted_vertices, c.influences);
+      return;
+    }
+  }
   mesh::GlbExportOptions o;
   o.naming = c.naming;
   o.max_influences = c.influences;
   auto out = mesh::write_glb(c.out, asset, r, o);
   if (!out.ok()) fail(std::string(out.status().message()));
-  if (out->truncated_vertices > 0)
-    std::printf("  %lld vertices had more than %d influences (largest share dropped %.4f)\n",
-                static_cast<long long>(out->truncated_vertices), c.influences, out->max_dropped_weight);
-  if (out->unweighted_vertices > 0)
-    std::printf("  %lld vertices had no weight; bound to their nearest joint\n",
-                static_cast<long long>(out->unweighted_vertices));
+  report(out->truncated_vertices, out->max_dropped_weight, out->unweighted_vertices, c.influences);
 }
 
 }  // namespace

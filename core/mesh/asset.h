@@ -22,11 +22,18 @@ using Matrix3Xi = Eigen::Matrix<std::int32_t, 3, Eigen::Dynamic>;
 using MatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic>;
 using Matrix4f = Eigen::Matrix4f;
 
+// Where a part came from in a glTF file: the node that draws it, its mesh and primitive
+// (all −1 for other formats).  Exporters that write the file's own scene back use it.
+struct GltfSource {
+  int node = -1, mesh = -1, primitive = -1;
+};
+
 // One source mesh primitive: a contiguous range of vertices and faces.
 struct MeshPart {
   std::string name;
   std::int64_t vertex_offset = 0, vertex_count = 0;
   std::int64_t face_offset = 0, face_count = 0;
+  GltfSource gltf;
 };
 
 // A bone of the source file's skeleton.

@@ -15,7 +15,8 @@ AssetBuilder::AssetBuilder(std::string source, std::string format, const ImportL
 std::int64_t AssetBuilder::vertices_left() const { return std::max<std::int64_t>(0, limits_.max_vertices - vertex_count_); }
 std::int64_t AssetBuilder::faces_left() const { return std::max<std::int64_t>(0, limits_.max_faces - face_count_); }
 
-absl::StatusOr<std::int64_t> AssetBuilder::add_part(std::string name, Matrix3Xf positions, Matrix3Xi triangles) {
+absl::StatusOr<std::int64_t> AssetBuilder::add_part(std::string name, Matrix3Xf positions, Matrix3Xi triangles,
+                                                    GltfSource gltf) {
   const std::int64_t n = positions.cols(), f = triangles.cols();
   if (auto st = check_count(source_, "vertices", vertex_count_ + n, limits_.max_vertices); !st.ok()) return st;
   if (auto st = check_count(source_, "faces", face_count_ + f, limits_.max_faces); !st.ok()) return st;
@@ -25,6 +26,7 @@ absl::StatusOr<std::int64_t> AssetBuilder::add_part(std::string name, Matrix3Xf 
   part.vertex_count = n;
   part.face_offset = face_count_;
   part.face_count = f;
+  part.gltf = gltf;
   parts_.push_back(std::move(part));
   positions_.push_back(std::move(positions));
   triangles_.push_back(std::move(triangles));

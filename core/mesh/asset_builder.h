@@ -25,7 +25,8 @@ class AssetBuilder {
 
   // Appends a part: positions 3 × n (world space), triangles 3 × f indexing the part's own
   // vertices.  Returns the part's first vertex index in the asset.
-  absl::StatusOr<std::int64_t> add_part(std::string name, Matrix3Xf positions, Matrix3Xi triangles);
+  absl::StatusOr<std::int64_t> add_part(std::string name, Matrix3Xf positions, Matrix3Xi triangles,
+                                        GltfSource gltf = {});
 
   // Adds weight w of `bone` to asset vertex v (repeated pairs accumulate).
   void add_weight(std::int64_t vertex, int bone, float w) { weights_.push_back({vertex, bone, w}); }

@@ -1,6 +1,7 @@
 #include "core/mesh/glb_export.h"
 
 #include "core/mesh/glb_writer.h"
+#include "core/mesh/gltf_rig_nodes.h"
 #include "core/mesh/skin_influences.h"
 #include "core/mesh/vertex_normals.h"
 #include "core/rig/name_maps.h"
@@ -75,56 +76,6 @@ Matrix3Xf unit_normals(const RiggedAsset& g, const GlbExportOptions& o) {
   return n;
 }
 
-// Joint nodes 1..22 with local translations; returns each joint's world bind position as a
-// reader composes it from those float translations.
-std::array<Eigen::Vector3d, kNumJoints> add_joint_nodes(json& nodes, const rig::StandardRig& rig,
-                                                        JointNaming naming) {
-  std::array<Eigen::Vector3d, kNumJoints> world{};
-  std::array<json, kNumJoints> children;
-  for (int j = 0; j < kNumJoints; ++j) children[j] = json::array();
-  for (int j = 1; j < kNumJoints; ++j) children[rig::kParents[j]].push_back(1 + j);
-  for (int j = 0; j < kNumJoints; ++j) {
-    const int p = rig::kParents[j];
-    const Eigen::Vector3d here = rig.joints.col(j).cast<double>();
-    const Eigen::Vector3d parent = p < 0 ? Eigen::Vector3d::Zero() : world[p];
-    // Relative to where the parent really is (its rounded world), so rounding errors do
-    // not accumulate down the chain.
-    const Eigen::Vector3f local = (here - parent).cast<float>();
-    world[j] = parent + local.cast<double>();
-    json node = {{"name", std::string(export_joint_name(j, naming))}, {"translation", vec3(local)}};
-    if (!children[j].empty()) node["children"] = children[j];
-    nodes.push_back(std::move(node));
-  }
-  return world;
-}
-
-// One JOINTS_n / WEIGHTS_n pair: slots 4·set … 4·set+3 of every vertex.
-void add_influence_set(gltf::GlbWriter& w, json& attributes, const Influences& inf, int set,
-                       bool ushort_joints) {
-  const auto V = inf.vertices;
-  std::vector<float> weights(static_cast<std::size_t>(V * 4), 0.f);
-  std::vector<std::uint16_t> joints(static_cast<std::size_t>(V * 4), 0);
-  for (std::int64_t v = 0; v < V; ++v)
-    for (int s = 0; s < 4; ++s) {
-      const int slot = 4 * set + s;
-      if (slot >= inf.slots) break;
-      weights[static_cast<std::size_t>(v * 4 + s)] = inf.weight(v, slot);
-      joints[static_cast<std::size_t>(v * 4 + s)] = inf.joint(v, slot);
-    }
-  int jview = 0;
-  if (ushort_joints) {
-    jview = w.add_view(joints.data(), joints.size() * sizeof(std::uint16_t), gltf::kArrayBuffer);
-  } else {
-    const std::vector<std::uint8_t> bytes(joints.begin(), joints.end());  // 22 joints fit a byte
-    jview = w.add_view(bytes.data(), bytes.size(), gltf::kArrayBuffer);
-  }
-  const std::string suffix = "_" + std::to_string(set);
-  attributes["JOINTS" + suffix] = w.add_accessor(
-      jview, ushort_joints ? gltf::kUnsignedShort : gltf::kUnsignedByte, V, "VEC4");
-  const int wview = w.add_view(weights.data(), weights.size() * sizeof(float), gltf::kArrayBuffer);
-  attributes["WEIGHTS" + suffix] = w.add_accessor(wview, gltf::kFloat, V, "VEC4");
-}
-
 }  // namespace
 
 std::string_view export_joint_name(int joint, JointNaming naming) {
@@ -136,6 +87,12 @@ std::string_view export_joint_name(int joint, JointNaming naming) {
     case JointNaming::kStandard: return rig::kJointNames[j];
   }
   return {};
+}
+
+std::array<std::string, kNumJoints> export_joint_names(JointNaming naming) {
+  std::array<std::string, kNumJoints> names;
+  for (int j = 0; j < kNumJoints; ++j) names[static_cast<std::size_t>(j)] = std::string(export_joint_name(j, naming));
+  return names;
 }
 
 absl::StatusOr<GlbExport> export_glb(const RiggedAsset& g, const rig::StandardRig& rig,
@@ -185,15 +142,9 @@ absl::StatusOr<GlbExport> export_glb(const RiggedAsset& g, const rig::StandardRi
 
   json nodes = json::array();
   nodes.push_back({{"name", o.mesh_name}, {"mesh", 0}, {"skin", 0}});
-  const auto world = add_joint_nodes(nodes, rig, o.naming);
+  const auto world = add_joint_nodes(nodes, rig, export_joint_names(o.naming));
 
-  // Inverse bind matrices: the joints are unrotated, so each is a translation by −world.
-  std::vector<float> ibm(16 * kNumJoints, 0.f);
-  for (int j = 0; j < kNumJoints; ++j) {
-    float* m = ibm.data() + 16 * j;  // column-major
-    m[0] = m[5] = m[10] = m[15] = 1.f;
-    for (int c = 0; c < 3; ++c) m[12 + c] = static_cast<float>(-world[j][c]);
-  }
+  const std::vector<float> ibm = inverse_bind_matrices(world);  // joints unrotated: translations
   const int ibm_accessor = w.add_accessor(w.add_view(ibm.data(), ibm.size() * sizeof(float), 0),
                                           gltf::kFloat, kNumJoints, "MAT4");
 

@@ -24,6 +24,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -38,6 +39,7 @@ enum class JointNaming {
 
 // The name a joint gets in an exported file.
 std::string_view export_joint_name(int joint, JointNaming naming);
+std::array<std::string, rig::kNumJoints> export_joint_names(JointNaming naming);
 
 struct GlbExportOptions {
   JointNaming naming = JointNaming::kVrm;

@@ -2,6 +2,7 @@
 
 #include "core/mesh/gltf_container.h"
 #include "core/mesh/gltf_meshopt.h"
+#include "core/mesh/gltf_paths.h"
 
 #include "core/mesh/str_cat.h"
 
@@ -39,30 +40,6 @@ std::optional<std::uint64_t> as_uint(const json& o, const char* key) {
   if (it->is_number_unsigned()) return it->get<std::uint64_t>();
   if (it->is_number_integer() && it->get<std::int64_t>() >= 0) return static_cast<std::uint64_t>(it->get<std::int64_t>());
   return std::nullopt;
-}
-
-std::string percent_decode(std::string_view s) {
-  std::string out;
-  for (std::size_t i = 0; i < s.size(); ++i) {
-    unsigned v = 0;
-    if (s[i] == '%' && i + 2 < s.size() &&
-        std::from_chars(s.data() + i + 1, s.data() + i + 3, v, 16).ptr == s.data() + i + 3) {
-      out.push_back(static_cast<char>(v));
-      i += 2;
-    } else {
-      out.push_back(s[i]);
-    }
-  }
-  return out;
-}
-
-// A relative path that stays inside the file's directory: no scheme, drive, root or "..".
-bool safe_relative(std::string_view p) {
-  if (p.empty() || p.front() == '/' || p.find_first_of(std::string_view("\\:\0", 3)) != std::string_view::npos)
-    return false;
-  for (const auto& part : std::filesystem::path(std::string(p)))
-    if (part == "..") return false;
-  return true;
 }
 
 // tinygltf's view of the file system: our buffers by pseudo name, images by existence only.

@@ -19,28 +19,6 @@ absl::Status bad(std::string_view what, std::string_view msg) {
   return absl::InvalidArgumentError(str_cat(what, ": ", msg));
 }
 
-// The skinning matrices of one skin: joint world × inverseBindMatrix, per skin joint.
-absl::StatusOr<std::vector<Eigen::Matrix4d>> skin_matrices(const tinygltf::Model& m, const GltfScene& scene, int skin,
-                                                           std::string_view what) {
-  const tinygltf::Skin& s = m.skins[static_cast<std::size_t>(skin)];
-  const std::string where = str_cat(what, ": skin ", skin);
-  std::vector<Eigen::Matrix4d> out(s.joints.size(), Eigen::Matrix4d::Identity());
-  if (s.inverseBindMatrices >= 0) {
-    const AccessorSpec spec{"inverseBindMatrices", {TINYGLTF_TYPE_MAT4}, {TINYGLTF_COMPONENT_TYPE_FLOAT},
-                            AccessorSpec::Normalized::kForbidden, static_cast<std::int64_t>(s.joints.size())};
-    auto ibm = read_accessor_floats(m, s.inverseBindMatrices, spec, where);
-    if (!ibm.ok()) return ibm.status();
-    if (ibm->cols() != static_cast<Eigen::Index>(s.joints.size()))
-      return bad(where, str_cat(ibm->cols(), " inverseBindMatrices for ", s.joints.size(), " joints"));
-    if (!ibm->allFinite()) return bad(where, "inverseBindMatrices hold NaN or infinite values");
-    for (std::size_t k = 0; k < s.joints.size(); ++k)
-      out[k] = Eigen::Map<const Eigen::Matrix4f>(ibm->col(static_cast<Eigen::Index>(k)).data()).cast<double>();
-  }
-  for (std::size_t k = 0; k < s.joints.size(); ++k)
-    out[k] = scene.world[static_cast<std::size_t>(s.joints[k])] * out[k];
-  return out;
-}
-
 struct Bones {
   std::vector<Bone> bones;
   std::vector<int> of_node;  // bone index per node, −1 if the node is not a joint
@@ -137,15 +115,18 @@ struct Importer {
       const std::string where = str_cat(what, ": mesh ", nd.mesh, " (\"", mesh.name, "\") primitive ", p);
       auto prim = read_gltf_primitive(doc, nd.mesh, static_cast<int>(p), out.vertices_left(), out.faces_left(), where);
       if (!prim.ok()) return prim.status();
-      if (auto st = add_primitive(node, *prim, where, str_cat(mesh.name.empty() ? nd.name : mesh.name,
-                                                                    mesh.primitives.size() > 1 ? str_cat("#", p) : ""));
+      if (auto st = add_primitive(node, *prim, where,
+                                  str_cat(mesh.name.empty() ? nd.name : mesh.name,
+                                          mesh.primitives.size() > 1 ? str_cat("#", p) : ""),
+                                  GltfSource{node, nd.mesh, static_cast<int>(p)});
           !st.ok())
         return st;
     }
     return absl::OkStatus();
   }
 
-  absl::Status add_primitive(int node, const PrimitiveData& prim, std::string_view where, std::string name) {
+  absl::Status add_primitive(int node, const PrimitiveData& prim, std::string_view where, std::string name,
+                             GltfSource source) {
     const tinygltf::Node& nd = doc.model.nodes[static_cast<std::size_t>(node)];
     const Eigen::Matrix4d& node_world = scene.world[static_cast<std::size_t>(node)];
     const bool skinned = nd.skin >= 0 && !prim.joints.empty();
@@ -154,7 +135,7 @@ struct Importer {
     if (skinned) {
       auto& cached = skin_cache[static_cast<std::size_t>(nd.skin)];
       if (!cached) {
-        auto mats = skin_matrices(doc.model, scene, nd.skin, what);
+        auto mats = skinning_matrices(doc.model, scene, nd.skin, what);
         if (!mats.ok()) return mats.status();
         cached = std::move(*mats);
       }
@@ -167,7 +148,7 @@ struct Importer {
     } else {
       world = transform_positions(prim.positions, node_world);
     }
-    auto offset = out.add_part(std::move(name), std::move(world), prim.triangles);
+    auto offset = out.add_part(std::move(name), std::move(world), prim.triangles, source);
     if (!offset.ok()) return offset.status();
 
     if (skinned) {
@@ -186,7 +167,10 @@ struct Importer {
   }
 };
 
-absl::StatusOr<RiggedAsset> build(const GltfDocument& doc, const std::string& source, const ImportLimits& limits) {
+}  // namespace
+
+absl::StatusOr<RiggedAsset> import_gltf_document(const GltfDocument& doc, const std::string& source,
+                                                 const ImportLimits& limits) {
   const tinygltf::Model& m = doc.model;
   auto scene = build_gltf_scene(m, source);
   if (!scene.ok()) return scene.status();
@@ -220,14 +204,12 @@ absl::StatusOr<RiggedAsset> build(const GltfDocument& doc, const std::string& so
   return asset;
 }
 
-}  // namespace
-
 absl::StatusOr<RiggedAsset> import_gltf(std::string_view bytes, const std::optional<std::string>& base_dir,
                                         const std::string& source, const ImportLimits& limits) {
   try {
     auto doc = load_gltf_document(bytes, base_dir, source, limits);
     if (!doc.ok()) return doc.status();
-    return build(*doc, source, limits);
+    return import_gltf_document(*doc, source, limits);
   } catch (const std::bad_alloc&) {
     return absl::ResourceExhaustedError(str_cat(source, ": out of memory while importing"));
   }

@@ -18,6 +18,7 @@
 #pragma once
 
 #include "core/mesh/asset.h"
+#include "core/mesh/gltf_document.h"
 
 #include "absl/status/statusor.h"
 
@@ -31,5 +32,9 @@ namespace autorig::mesh {
 // available).  `source` names the input in messages and RiggedAsset::source.
 absl::StatusOr<RiggedAsset> import_gltf(std::string_view bytes, const std::optional<std::string>& base_dir,
                                         const std::string& source, const ImportLimits& limits = {});
+
+// The same from a document already loaded (gltf_document.h); parts carry their GltfSource.
+absl::StatusOr<RiggedAsset> import_gltf_document(const GltfDocument& doc, const std::string& source,
+                                                 const ImportLimits& limits = {});
 
 }  // namespace autorig::mesh

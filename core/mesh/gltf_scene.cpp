@@ -1,5 +1,6 @@
 #include "core/mesh/gltf_scene.h"
 
+#include "core/mesh/gltf_accessor.h"
 #include "core/mesh/str_cat.h"
 
 #include <Eigen/Geometry>
@@ -107,6 +108,27 @@ absl::StatusOr<GltfScene> build_gltf_scene(const tinygltf::Model& m, std::string
       }
   }
   return s;
+}
+
+absl::StatusOr<std::vector<Eigen::Matrix4d>> skinning_matrices(const tinygltf::Model& m, const GltfScene& scene, int skin,
+                                                                std::string_view what) {
+  const tinygltf::Skin& s = m.skins[static_cast<std::size_t>(skin)];
+  const std::string where = str_cat(what, ": skin ", skin);
+  std::vector<Eigen::Matrix4d> out(s.joints.size(), Eigen::Matrix4d::Identity());
+  if (s.inverseBindMatrices >= 0) {
+    const AccessorSpec spec{"inverseBindMatrices", {TINYGLTF_TYPE_MAT4}, {TINYGLTF_COMPONENT_TYPE_FLOAT},
+                            AccessorSpec::Normalized::kForbidden, static_cast<std::int64_t>(s.joints.size())};
+    auto ibm = read_accessor_floats(m, s.inverseBindMatrices, spec, where);
+    if (!ibm.ok()) return ibm.status();
+    if (ibm->cols() != static_cast<Eigen::Index>(s.joints.size()))
+      return absl::InvalidArgumentError(str_cat(where, ": ", ibm->cols(), " inverseBindMatrices for ", s.joints.size(), " joints"));
+    if (!ibm->allFinite()) return absl::InvalidArgumentError(str_cat(where, ": inverseBindMatrices hold NaN or infinite values"));
+    for (std::size_t k = 0; k < s.joints.size(); ++k)
+      out[k] = Eigen::Map<const Eigen::Matrix4f>(ibm->col(static_cast<Eigen::Index>(k)).data()).cast<double>();
+  }
+  for (std::size_t k = 0; k < s.joints.size(); ++k)
+    out[k] = scene.world[static_cast<std::size_t>(s.joints[k])] * out[k];
+  return out;
 }
 
 }  // namespace autorig::mesh

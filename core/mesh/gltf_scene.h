@@ -28,4 +28,9 @@ struct GltfScene {
 // The imported scene is model.defaultScene, else scene 0, else every root node.
 absl::StatusOr<GltfScene> build_gltf_scene(const tinygltf::Model& model, std::string_view what);
 
+// The skinning matrices of one skin: joint world × inverseBindMatrix, per skin joint
+// (identity inverse bind matrices when the skin has none).
+absl::StatusOr<std::vector<Eigen::Matrix4d>> skinning_matrices(const tinygltf::Model& model, const GltfScene& scene,
+                                                               int skin, std::string_view what);
+
 }  // namespace autorig::mesh

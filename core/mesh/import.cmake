@@ -12,6 +12,7 @@ set(autorig_import_sources
   mesh/asset_builder.cpp
   mesh/bind_pose.cpp
   mesh/gltf_container.cpp
+  mesh/gltf_paths.cpp
   mesh/gltf_document.cpp
   mesh/gltf_meshopt.cpp
   mesh/gltf_accessor.cpp

@@ -75,7 +75,7 @@ SyntheticCharacter HumanoidGenerator::generate(std::uint64_t seed) {
   const auto F = static_cast<Eigen::Index>(soup_.triangle_count());
   a.vertices = Eigen::Map<const mesh::Matrix3Xf>(soup_.positions.data(), 3, V);
   a.faces = Eigen::Map<const mesh::Matrix3Xi>(soup_.indices.data(), 3, F);
-  a.parts.push_back({"body", 0, V, 0, F});
+  a.parts.push_back({"body", 0, V, 0, F, {}});
   a.bones.resize(J);
   for (int j = 0; j < J; ++j) {
     mesh::Bone& b = a.bones[j];

@@ -27,3 +27,8 @@ target_link_libraries(export_data_test PRIVATE autorig_gltf_validator)
 autorig_test(convert_command_test unit client/convert_command_test.cpp
   ${PROJECT_SOURCE_DIR}/client/convert_command.cpp)
 target_link_libraries(convert_command_test PRIVATE autorig_gltf_validator)
+
+# The untouched avatars of ../shared/data/originals rigged as their own scene: everything
+# but the rig round-trips (core/mesh/gltf_rig_export.h): label data.
+autorig_test(rigged_scene_data_test data mesh/rigged_scene_data_test.cpp)
+target_link_libraries(rigged_scene_data_test PRIVATE autorig_gltf_validator)

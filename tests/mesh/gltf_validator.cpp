@@ -173,6 +173,8 @@ class Validator {
     }
     if (!warn.empty()) s_.warning("tinygltf", warn);
     m_ = &out_.model;
+    quantized_ = std::find(m_->extensionsUsed.begin(), m_->extensionsUsed.end(), "KHR_mesh_quantization") !=
+                 m_->extensionsUsed.end();
     classify_accessors();
     check_buffer_views();
     for (std::size_t i = 0; i < m_->accessors.size(); ++i) check_accessor(i);
@@ -238,6 +240,12 @@ class Validator {
         mark(index_, p.indices);
       }
     for (const auto& skin : m_->skins) mark(ibm_, skin.inverseBindMatrices);
+    other_ = ibm_;
+    for (const auto& anim : m_->animations)
+      for (const auto& sampler : anim.samplers) {
+        mark(other_, sampler.input);
+        mark(other_, sampler.output);
+      }
   }
 
   void check_buffer_views() {
@@ -251,7 +259,7 @@ class Validator {
       const auto vi = static_cast<std::size_t>(v);
       if (attr_[a]) { used_attr[vi] = true; ++attr_users[vi]; }
       if (index_[a]) used_index[vi] = true;
-      if (ibm_[a] || (!attr_[a] && !index_[a])) used_other[vi] = true;
+      if (other_[a]) used_other[vi] = true;  // an unused accessor constrains nothing
     }
     for (std::size_t i = 0; i < m_->bufferViews.size(); ++i) {
       const auto& v = m_->bufferViews[i];
@@ -581,14 +589,20 @@ class Validator {
       count = a->count;
       auto expect = [&](bool ok, const char* what) { if (!ok) s_.error("attribute", where + ": " + name + " must be " + what); };
       const int ct = a->componentType;
+      // KHR_mesh_quantization: (normalized) byte / short positions, normalized normals and tangents.
+      const bool small_int = ct == 5120 || ct == 5121 || ct == 5122 || ct == 5123;
+      const bool signed_norm = (ct == 5120 || ct == 5122) && a->normalized;
       if (name == "POSITION") {
-        expect(a->type == TINYGLTF_TYPE_VEC3 && ct == 5126, "VEC3 float");
+        expect(a->type == TINYGLTF_TYPE_VEC3 && (ct == 5126 || (quantized_ && small_int)),
+               quantized_ ? "VEC3 float or (normalized) byte/short" : "VEC3 float");
         if (a->minValues.empty() || a->maxValues.empty()) s_.error("bounds", where + ": POSITION accessor lacks min/max");
       } else if (name == "NORMAL") {
-        expect(a->type == TINYGLTF_TYPE_VEC3 && ct == 5126, "VEC3 float");
-        check_unit(ai, where + ": NORMAL");
+        expect(a->type == TINYGLTF_TYPE_VEC3 && (ct == 5126 || (quantized_ && signed_norm)),
+               quantized_ ? "VEC3 float or normalized byte/short" : "VEC3 float");
+        if (ct == 5126) check_unit(ai, where + ": NORMAL");
       } else if (name == "TANGENT") {
-        expect(a->type == TINYGLTF_TYPE_VEC4 && ct == 5126, "VEC4 float");
+        expect(a->type == TINYGLTF_TYPE_VEC4 && (ct == 5126 || (quantized_ && signed_norm)),
+               quantized_ ? "VEC4 float or normalized byte/short" : "VEC4 float");
       } else if (int n = set_index(name, "JOINTS"); n >= 0) {
         expect(a->type == TINYGLTF_TYPE_VEC4 && (ct == 5121 || ct == 5123) && !a->normalized, "VEC4 unsigned byte/short, not normalized");
         sets["JOINTS"].insert(n);
@@ -689,7 +703,8 @@ class Validator {
   json raw_;
   std::string_view bin_;
   const Model* m_ = nullptr;
-  std::vector<bool> attr_, index_, ibm_;
+  bool quantized_ = false;  // KHR_mesh_quantization in extensionsUsed
+  std::vector<bool> attr_, index_, ibm_, other_;  // per accessor: its uses (other_: IBMs, animation)
   std::vector<int> parent_;
   std::vector<Eigen::Matrix4d> world_;
 };

@@ -17,7 +17,8 @@
 //                 the right length and equal to the data, no NaN/Inf       (Accessors, Data
 //                                                                             Alignment)
 //   primitives    attribute semantics and accessor types (POSITION VEC3 float with min/max,
-//                 NORMAL unit VEC3 float, JOINTS_n VEC4 u8/u16, WEIGHTS_n VEC4 float or
+//                 NORMAL unit VEC3 float, both also in KHR_mesh_quantization's
+//                 integer types when the file uses it, JOINTS_n VEC4 u8/u16, WEIGHTS_n VEC4 float or
 //                 normalized u8/u16), consecutive sets, as many JOINTS as WEIGHTS sets,
 //                 equal counts; indices scalar unsigned, < vertex count, not the restart
 //                 value, a multiple of 3 for triangles                         (Meshes)
