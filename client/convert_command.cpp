@@ -70,7 +70,8 @@ void write_glb(const ConvertConfig& c, const mesh::RiggedAsset& asset, const rig
     const std::string bytes = std::move(text).str();
     if (mesh::is_gltf_family(bytes)) {
       const auto dir = std::filesystem::path(c.in).parent_path().string();
-      auto out = mesh::export_rigged_gltf(bytes, dir.empty() ? "." : dir, c.in, r, {c.naming, c.influences});
+      auto out = mesh::export_rigged_gltf(bytes, dir.empty() ? "." : dir, c.in, r,
+                                          {c.naming, c.influences, c.png_textures});
       if (!out.ok()) fail(std::string(out.status().message()));
       for (const auto& w : out->warnings) std::printf("  warning: %s\n", w.c_str());
       write_bytes(c.out, out->glb);
@@ -111,6 +112,8 @@ ConvertConfig parse_convert_args(const std::vector<std::string>& args) {
       c.normalize = true;
     } else if (a == "--allow-missing") {
       c.allow_missing = true;
+    } else if (a == "--png-textures") {
+      c.png_textures = true;
     } else if (a == "--deflate") {
       c.deflate = true;
     } else if (a.size() > 1 && a[0] == '-') {

@@ -1,6 +1,7 @@
 // `rigctl convert IN OUT [options]`: any supported rigged file → the standard 22-joint rig
 // (a studio's Mixamo or VRM character mapped onto core/rig/skeleton.h), written as a rigged
-// GLB or the competition's npz, chosen by OUT's extension (.glb / .npz).
+// GLB or the competition's npz, chosen by OUT's extension (.glb / .npz).  A glTF / GLB / VRM
+// input comes back as its own scene with the rig added (core/mesh/gltf_rig_export.h).
 //
 //   --naming vrm|mixamo|standard   joint names in a GLB (default vrm)
 //   --influences N                 weights kept per vertex in a GLB, 1..8 (default 4)
@@ -8,6 +9,7 @@
 //                                  input's own units and placement
 //   --allow-missing                write even if some of the 22 joints were not found
 //                                  (their positions estimated, their skin rows zero)
+//   --png-textures                 PNG fallbacks for WebP-only textures (Blender 3.4 reads no WebP)
 //   --deflate                      deflate the npz members
 // Exit status: 0 written, 1 the input could not be read or mapped, 2 a bad command line.
 #pragma once
@@ -26,6 +28,7 @@ struct ConvertConfig {
   bool normalize = false;
   bool allow_missing = false;
   bool deflate = false;
+  bool png_textures = false;
 };
 
 // Throws std::invalid_argument on a bad command line (unknown option, bad value, missing

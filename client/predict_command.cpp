@@ -6,6 +6,7 @@
 #include "client/synth_command.h"
 
 #include "core/io/npy.h"
+#include "core/mesh/glb_pack.h"
 #include "core/mesh/import.h"
 #include "core/rig/skeleton.h"
 
@@ -43,6 +44,7 @@ PredictConfig parse(const std::vector<std::string>& args) {
     const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (a == "-o" || a == "--out") c.glb_out = value();
     else if (a == "--npy") c.npy_out = value();
+    else if (a == "--png-textures") c.options.set_png_texture_fallback(true);
     else if (a == "--naming") {
       const std::string& v = value();
       if (v == "vrm") c.options.set_naming(v1::JOINT_NAMING_VRM);
@@ -110,9 +112,19 @@ Outcome predict_one(ServiceClient& client, const PredictConfig& c, const fs::pat
   out.json = {{"mesh", mesh.string()}};
   try {
     v1::PredictRequest request;
-    std::string bytes = read_file_bytes(mesh.string());
+    // A .gltf goes as one GLB with the buffers and images it references (the server
+    // cannot see the folder); every other file as it is.
+    std::vector<std::string> pack_warnings;
+    absl::StatusOr<std::string> read = mesh::read_self_contained(mesh.string(), pack_warnings);
+    if (!read.ok())
+      throw CommandError(read.status().code() == absl::StatusCode::kNotFound ? exit_code::kFailure
+                                                                              : exit_code::kInvalidInput,
+                         std::string(read.status().message()));
+    for (const std::string& w : pack_warnings) spdlog::warn("{}: {}", mesh.string(), w);
+    std::string bytes = std::move(*read);
+    const bool packed = lower_extension(mesh) == "gltf";
     auto* file = request.mutable_mesh()->mutable_file();
-    file->set_format_hint(mesh.filename().string());
+    file->set_format_hint(packed ? mesh.stem().string() + ".glb" : mesh.filename().string());
     *request.mutable_options() = c.options;
     if (c.joints) request.mutable_joints()->Add(c.joints->begin(), c.joints->end());
     // The bytes are still needed for the npy layout (the vertices, locally imported).
@@ -130,7 +142,7 @@ Outcome predict_one(ServiceClient& client, const PredictConfig& c, const fs::pat
       out.json["glb"] = glb_out;
     }
     if (!npy_out.empty()) {
-      write_competition_layout(npy_out, response, bytes, mesh.filename().string());
+      write_competition_layout(npy_out, response, bytes, file->format_hint());
       out.json["npy"] = npy_out;
     }
   } catch (const RpcError& e) {

@@ -2,12 +2,15 @@
 // file, or of every mesh in a directory (several requests in flight).
 //
 //   -o OUT             the rigged GLB the server returns (MESH a directory: OUT is a
-//                      directory, one OUT/<stem>.glb per mesh)
+//                      directory, one OUT/<stem>.glb per mesh); for a glTF / GLB / VRM
+//                      that is the file's own scene with the rig added.  A .gltf is sent
+//                      as one GLB with the buffers and images of its folder it names.
 //   --npy DIR          the competition layout (core/mesh/competition_export.h) in the
 //                      competition's normalized cube: predict_skeleton.npy (22,3),
 //                      predict_skin.npy (N,22) dense, transformed_vertices.npy (N,3)
 //                      (MESH a directory: DIR/<stem>/…)
 //   --naming vrm|mixamo   joint names in the GLB (default vrm)
+//   --png-textures        PNG fallbacks for WebP-only textures in the GLB (Blender 3.4 reads no WebP)
 //   --influences 4|8      weights per vertex in the GLB (default 4)
 //   --top-k K          influences per vertex in the response's skin (default 4; 22 with --npy)
 //   --seed S           point-sampling seed (same seed, same answer)

@@ -12,7 +12,7 @@ packages=(
   libopenmpi-dev openmpi-bin
   prometheus-cpp-dev libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev
-  libtinygltf-dev nlohmann-json3-dev libstb-dev
+  libtinygltf-dev nlohmann-json3-dev libstb-dev libwebp-dev
   libmeshoptimizer-dev libdraco-dev libassimp-dev
   libsqlite3-dev zlib1g-dev libssl-dev
   nodejs  # the Khronos glTF-Validator (npm gltf-validator) checks exported GLBs

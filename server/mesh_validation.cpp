@@ -1,5 +1,6 @@
 #include "server/mesh_validation.h"
 
+#include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/import.h"
 #include "core/rig/skeleton.h"
 #include "server/status_macros.h"
@@ -114,6 +115,8 @@ absl::StatusOr<DecodedPredict> decode_predict_request(const v1::PredictRequest& 
         return absl::InvalidArgumentError(asset.status().message());
       }
       copy_asset(*asset, *item.mutable_mesh());
+      // The worker writes the rigged GLB as this file's own scene (worker_service.proto).
+      if (request.options().return_glb() && mesh::is_gltf_family(file.data())) *item.mutable_source_file() = file;
       decoded.warnings = asset->warnings;
       AR_RETURN_IF_ERROR(validate_mesh_arrays(item.mesh(), config, "mesh.file"));
       break;

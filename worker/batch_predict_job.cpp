@@ -1,6 +1,8 @@
 #include "worker/batch_predict_job.h"
 
 #include "core/io/zip_writer.h"
+#include "core/mesh/glb_pack.h"
+#include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/import.h"
 #include "proto/convert/predict_layout.h"
 #include "worker/status_text.h"
@@ -245,6 +247,15 @@ void run_batch_predict(const v1::JobLease& lease, const BatchPredictOptions& opt
                                                        asset->vertices.data() + asset->vertices.size());
       item->mutable_mesh()->mutable_faces()->Assign(asset->faces.data(), asset->faces.data() + asset->faces.size());
       *item->mutable_options() = spec.options();
+      if (spec.options().return_glb()) {  // the GLB is the file's own scene (worker_service.proto)
+        std::vector<std::string> pack_warnings;
+        absl::StatusOr<std::string> bytes =
+            mesh::read_self_contained((mesh_dir / o.file).string(), pack_warnings, options.import);
+        if (bytes.ok() && mesh::is_gltf_family(*bytes)) {
+          item->mutable_source_file()->set_data(std::move(*bytes));
+          item->mutable_source_file()->set_format_hint("glb");
+        }
+      }
       outcome_of.push_back(i);
       vertices.push_back(std::move(asset->vertices));
     }

@@ -1,11 +1,13 @@
 #include "worker/predict_response.h"
 
 #include "core/mesh/glb_export.h"
+#include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/skin_influences.h"
 #include "core/rig/skeleton.h"
 
 #include <absl/strings/str_cat.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -21,6 +23,23 @@ mesh::JointNaming naming_of(v1::JointNaming naming) {
 int top_k_of(const v1::PredictOptions& o) { return o.skin_top_k() == 0 ? 4 : static_cast<int>(o.skin_top_k()); }
 int glb_influences_of(const v1::PredictOptions& o) {
   return o.glb_influences() == 0 ? 4 : static_cast<int>(o.glb_influences());
+}
+
+// The caller's own file with the rig added.  The server imported it within its limits and
+// sent its vertices; the same import here must give the same vertices, so the limits only
+// need to admit what the server already admitted.
+absl::StatusOr<mesh::RiggedScene> rigged_scene(const v1::PredictItem& item, const rig::StandardRig& rig) {
+  mesh::ImportLimits limits;
+  limits.max_vertices = std::max<std::int64_t>(limits.max_vertices, item.mesh().vertices_size() / 3);
+  limits.max_faces = std::max<std::int64_t>(limits.max_faces, item.mesh().faces_size() / 3);
+  limits.max_file_bytes = std::max<std::int64_t>(limits.max_file_bytes, static_cast<std::int64_t>(item.source_file().data().size()));
+  limits.max_bones = 65535;
+  limits.max_decoded_bytes = std::int64_t{4} << 30;
+  mesh::RiggedSceneOptions o;
+  o.naming = naming_of(item.options().naming());
+  o.max_influences = glb_influences_of(item.options());
+  o.png_texture_fallback = item.options().png_texture_fallback();
+  return mesh::export_rigged_gltf(item.source_file().data(), std::nullopt, item.request_id(), rig, o, limits);
 }
 
 }  // namespace
@@ -96,7 +115,14 @@ absl::StatusOr<v1::PredictResponse> build_response(const v1::PredictItem& item, 
     response.add_warnings("no skin model: skin weights were not predicted");
   }
 
-  if (options.return_glb()) {
+  if (options.return_glb() && item.has_source_file()) {
+    if (rig.skin.cols() != V)
+      return absl::FailedPreconditionError("return_glb needs skin weights, and no skin model is serving");
+    absl::StatusOr<mesh::RiggedScene> scene = rigged_scene(item, rig);
+    if (!scene.ok()) return scene.status();
+    for (std::string& w : scene->warnings) response.add_warnings(std::move(w));
+    response.set_glb(std::move(scene->glb));
+  } else if (options.return_glb()) {
     if (rig.skin.cols() != V)
       return absl::FailedPreconditionError("return_glb needs skin weights, and no skin model is serving");
     mesh::RiggedAsset geometry;

@@ -7,6 +7,7 @@
 #include "core/mesh/gltf_rig_nodes.h"
 #include "core/mesh/gltf_scene.h"
 #include "core/mesh/skin_influences.h"
+#include "core/mesh/webp_fallback.h"
 #include "core/mesh/str_cat.h"
 #include "core/rig/name_maps.h"
 
@@ -286,6 +287,8 @@ absl::StatusOr<RiggedScene> run(std::string_view input, const std::optional<std:
   for (int node : node_order)
     if (auto st = ex.rig_node(node, parts_of[node], mesh_taken); !st.ok()) return st;
   if (vrm) retarget_vrm(out, ex.first_joint);
+  if (options.png_texture_fallback)
+    if (auto st = add_webp_png_fallbacks(*doc, w, limits.max_decoded_bytes, ex.out.warnings, source); !st.ok()) return st;
 
   auto glb = w.finish();
   if (!glb.ok()) return glb.status();

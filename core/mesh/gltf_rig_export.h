@@ -17,7 +17,8 @@
 //     vertices by one matrix (saved posed) gets its bind-pose positions baked into a new
 //     POSITION (a warning says normals and morph targets stay in the old frame);
 //   - VRM: the humanoid bone table (VRM 0.x `VRM`, 1.0 `VRMC_vrm`) names the new joints
-//     (entries for bones outside the 22 are dropped), the 0.x firstPersonBone the new head.
+//     (entries for bones outside the 22 are dropped), the 0.x firstPersonBone the new head;
+//   - on request, PNG fallbacks for WebP-only textures.
 #pragma once
 
 #include "core/mesh/asset.h"
@@ -36,6 +37,9 @@ namespace autorig::mesh {
 struct RiggedSceneOptions {
   JointNaming naming = JointNaming::kVrm;  // VRM inputs always get VRM names
   int max_influences = 4;                  // 1..8
+  // WebP-only textures also get a PNG of their pixels (webp_fallback.h), for readers
+  // without EXT_texture_webp such as Blender 3.4.  Costs a decode and encode per image.
+  bool png_texture_fallback = false;
 };
 
 struct RiggedScene {
