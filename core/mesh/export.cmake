@@ -5,5 +5,5 @@ target_sources(autorig_core PRIVATE
   mesh/competition_export.cpp)
 # WebP decoding for the PNG fallbacks of EXT_texture_webp textures (webp_fallback.h).
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(WEBP REQUIRED IMPORTED_TARGET libwebp)
+pkg_check_modules(WEBP REQUIRED IMPORTED_TARGET GLOBAL libwebp)  # GLOBAL: tests encode WebP too
 target_link_libraries(autorig_core PRIVATE PkgConfig::WEBP)

@@ -9,8 +9,8 @@ target_link_libraries(autorig_gltf_validator
 
 autorig_test(export_test unit
   mesh/skin_influences_test.cpp mesh/glb_export_test.cpp mesh/gltf_validator_test.cpp
-  mesh/competition_export_test.cpp)
-target_link_libraries(export_test PRIVATE autorig_gltf_validator)
+  mesh/competition_export_test.cpp mesh/gltf_rig_export_test.cpp)
+target_link_libraries(export_test PRIVATE autorig_gltf_validator PkgConfig::WEBP)
 
 # The same exports through the Khronos glTF-Validator (node + npm package, installed into
 # the build tree on first run): label integration.
