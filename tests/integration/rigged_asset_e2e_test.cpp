@@ -1,0 +1,120 @@
+// The user's asset kept intact, end to end (issue 14): an untouched avatar of
+// ../shared/data/originals sent through rigctl predict to the real rig-server and workers
+// comes back as its own scene — the same meshes, materials, images (plus PNG fallbacks of
+// its WebP textures, asked for), morph targets — that headless Blender (Debian's 3.4)
+// imports with textures, a 22-bone armature, 22 vertex groups per mesh, its shape keys, and
+// that deforms when a bone turns.  A .gltf with an external .bin (the KayKit mannequin) is
+// packed by the client and rigged the same way.
+#include "tests/integration/live_service.h"
+
+#include "client/service_client.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cstring>
+#include <filesystem>
+
+namespace autorig::itest {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+json glb_json(const std::string& path) {
+  const std::string bytes = client::read_file_bytes(path);
+  if (bytes.substr(0, 4) != "glTF") return json::parse(bytes);
+  std::uint32_t len = 0;
+  std::memcpy(&len, bytes.data() + 12, 4);
+  return json::parse(bytes.substr(20, len));
+}
+
+// tests/integration/blender_inspect.py's RESULT line.
+json blender_inspect(const std::vector<std::string>& args) {
+  std::vector<std::string> argv = {"blender", "-b", "--factory-startup", "--python", AUTORIG_BLENDER_INSPECT, "--"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  std::string out;
+  const int code = run_command(argv, &out, 600);
+  EXPECT_EQ(code, 0) << out;
+  const auto at = out.find("RESULT ");
+  if (at == std::string::npos) {
+    ADD_FAILURE() << "no RESULT from Blender:\n" << out;
+    return json::object();
+  }
+  return json::parse(out.substr(at + 7, out.find('\n', at) - at - 7));
+}
+
+class RiggedAssetE2E : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    service_ = new LiveService(LiveServiceOptions{.ranks = 1, .server_flags = {}, .tokens = {}, .name = "asset"});
+    service_->start();
+  }
+  static void TearDownTestSuite() {
+    delete service_;
+    service_ = nullptr;
+  }
+  static std::string predict(const std::string& in, const std::string& out, std::vector<std::string> extra = {}) {
+    std::vector<std::string> argv = {rigctl_binary(), "predict", in, "-o", out, "--server", service_->address()};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    std::string stdout_text;
+    EXPECT_EQ(run_command(argv, &stdout_text), 0) << stdout_text << "\n" << service_->logs_tail();
+    return stdout_text;
+  }
+  static LiveService* service_;
+};
+
+LiveService* RiggedAssetE2E::service_ = nullptr;
+
+TEST_F(RiggedAssetE2E, UntouchedAvatarComesBackWholeAndOpensInBlender) {
+  const fs::path in = fs::path(AUTORIG_SHARED_DATA_DIR) / "originals" / "AIAN_F_1_Busi.glb";
+  ASSERT_TRUE(fs::exists(in)) << in;
+  const fs::path out = fs::path(service_->data_dir()) / "aian.glb";
+  predict(in.string(), out.string(), {"--png-textures"});
+  const json a = glb_json(in.string()), b = glb_json(out.string());
+  ASSERT_EQ(b["meshes"].size(), a["meshes"].size());
+  for (std::size_t m = 0; m < a["meshes"].size(); ++m) EXPECT_EQ(b["meshes"][m]["name"], a["meshes"][m]["name"]);
+  EXPECT_EQ(b["materials"], a["materials"]);
+  ASSERT_EQ(b["images"].size(), 2 * a["images"].size()) << "each WebP image and its PNG fallback";
+  for (std::size_t i = 0; i < a["images"].size(); ++i) EXPECT_EQ(b["images"][i], a["images"][i]);
+
+  const json blender = blender_inspect({out.string(), "leftUpperArm", "45"});
+  ASSERT_EQ(blender["meshes"].size(), a["meshes"].size());
+  std::size_t shape_keys = 0;
+  for (const json& m : blender["meshes"]) {
+    EXPECT_EQ(m["groups"].size(), 22u) << m["name"];
+    EXPECT_EQ(m["uv_layers"], 1) << m["name"];
+    EXPECT_EQ(m["modifiers"], json({"ARMATURE"})) << m["name"];
+    if (m["shape_keys"].get<int>() > 0) shape_keys += m["shape_keys"].get<std::size_t>() - 1;  // less the basis
+  }
+  EXPECT_EQ(shape_keys, 96u) << "the face's and the teeth's morph targets";
+  ASSERT_EQ(blender["armatures"].size(), 1u);
+  EXPECT_EQ(blender["armatures"][0]["bones"].size(), 22u);
+  ASSERT_EQ(blender["images"].size(), a["images"].size());
+  for (const json& im : blender["images"]) {
+    EXPECT_EQ(im["size"], json({2048, 2048})) << im["name"] << ": the texture's pixels loaded";
+    EXPECT_TRUE(im["packed"].get<bool>());
+  }
+  EXPECT_GT(blender["moved"]["H_DDS_HighRes"].get<double>(), 0.05) << "the body follows the arm";
+  EXPECT_EQ(blender["moved"]["h_wig"].get<double>(), 0.0) << "the hair does not";
+}
+
+TEST_F(RiggedAssetE2E, GltfWithExternalFilesIsPackedAndRigged) {
+  const fs::path in = fs::path(AUTORIG_SHARED_DATA_DIR) / "kaykit-manny" / "manny_med_mod.gltf";
+  ASSERT_TRUE(fs::exists(in)) << in;
+  const fs::path out = fs::path(service_->data_dir()) / "manny.glb";
+  predict(in.string(), out.string());
+  const json a = glb_json(in.string()), b = glb_json(out.string());
+  ASSERT_EQ(b["meshes"].size(), a["meshes"].size());
+  EXPECT_EQ(b["materials"], a["materials"]);
+  EXPECT_EQ(b["buffers"].size(), 1u);
+  EXPECT_FALSE(b["buffers"][0].contains("uri")) << "the .bin is inside the GLB";
+  const json blender = blender_inspect({out.string()});
+  EXPECT_EQ(blender["meshes"].size(), a["meshes"].size());
+  ASSERT_EQ(blender["armatures"].size(), 1u);
+  EXPECT_EQ(blender["armatures"][0]["bones"].size(), 22u);
+}
+
+}  // namespace
+}  // namespace autorig::itest
