@@ -31,3 +31,6 @@ add_executable(rigctl rigctl.cpp
   # [sources: one line a command above this marker]
   )
 target_link_libraries(rigctl PRIVATE autorig::core autorig::client_service autorig::warnings spdlog::spdlog)
+
+# The Python client, package autorig (client/python).
+add_subdirectory(python)

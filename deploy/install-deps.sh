@@ -16,6 +16,7 @@ packages=(
   libmeshoptimizer-dev libdraco-dev libassimp-dev
   libsqlite3-dev zlib1g-dev libssl-dev
   nodejs  # the Khronos glTF-Validator (npm gltf-validator) checks exported GLBs
+  python3-grpcio python3-grpc-tools python3-numpy  # the Python client (client/python) and its stubs
   blender  # headless imports of the rigged GLBs (tests/integration/blender_inspect.py)
   prometheus  # the integration tests scrape rig-server with a real Prometheus
   clang libclang-rt-14-dev  # libFuzzer targets, run by `make test` (tests/fuzz/run.sh)

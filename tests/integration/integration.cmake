@@ -17,7 +17,8 @@ autorig_test(service_e2e_test integration
   integration/jobs_e2e_test.cpp
   integration/prometheus_e2e_test.cpp
   integration/batch_predict_e2e_test.cpp
-  integration/rigged_asset_e2e_test.cpp)
+  integration/rigged_asset_e2e_test.cpp
+  integration/python_client_e2e_test.cpp)
 target_link_libraries(service_e2e_test PRIVATE autorig::client_service autorig::proto)
 # The binaries' paths; where a target is not defined (yet), where it would be built.
 set(autorig_rig_server ${CMAKE_BINARY_DIR}/server/rig-server)
@@ -32,8 +33,11 @@ target_compile_definitions(service_e2e_test PRIVATE
   AUTORIG_RIG_SERVER="${autorig_rig_server}"
   AUTORIG_RIG_WORKER="${autorig_rig_worker}"
   AUTORIG_RIGCTL="$<TARGET_FILE:rigctl>"
-  AUTORIG_BLENDER_INSPECT="${CMAKE_CURRENT_SOURCE_DIR}/integration/blender_inspect.py")
+  AUTORIG_BLENDER_INSPECT="${CMAKE_CURRENT_SOURCE_DIR}/integration/blender_inspect.py"
+  AUTORIG_PYTHON_DIR="${CMAKE_BINARY_DIR}/python"
+  AUTORIG_PYTHON_CHECK="${CMAKE_CURRENT_SOURCE_DIR}/client/python_client_check.py")
 # The binaries under test are built with the test.
+list(APPEND autorig_itest_binaries autorig_python)
 if(autorig_itest_binaries)
   add_dependencies(service_e2e_test ${autorig_itest_binaries})
 endif()
