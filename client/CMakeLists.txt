@@ -34,3 +34,6 @@ target_link_libraries(rigctl PRIVATE autorig::core autorig::client_service autor
 
 # The Python client, package autorig (client/python).
 add_subdirectory(python)
+
+# The Blender add-on zip (client/blender).
+add_subdirectory(blender)

@@ -35,9 +35,11 @@ target_compile_definitions(service_e2e_test PRIVATE
   AUTORIG_RIGCTL="$<TARGET_FILE:rigctl>"
   AUTORIG_BLENDER_INSPECT="${CMAKE_CURRENT_SOURCE_DIR}/integration/blender_inspect.py"
   AUTORIG_PYTHON_DIR="${CMAKE_BINARY_DIR}/python"
+  AUTORIG_BLENDER_ADDON_ZIP="${CMAKE_BINARY_DIR}/blender/autorig_blender.zip"
+  AUTORIG_BLENDER_ADDON_CHECK="${CMAKE_CURRENT_SOURCE_DIR}/integration/blender_addon_check.py"
   AUTORIG_PYTHON_CHECK="${CMAKE_CURRENT_SOURCE_DIR}/client/python_client_check.py")
 # The binaries under test are built with the test.
-list(APPEND autorig_itest_binaries autorig_python)
+list(APPEND autorig_itest_binaries autorig_python autorig_blender_addon)
 if(autorig_itest_binaries)
   add_dependencies(service_e2e_test ${autorig_itest_binaries})
 endif()

@@ -30,9 +30,9 @@ json glb_json(const std::string& path) {
   return json::parse(bytes.substr(20, len));
 }
 
-// tests/integration/blender_inspect.py's RESULT line.
-json blender_inspect(const std::vector<std::string>& args) {
-  std::vector<std::string> argv = {"blender", "-b", "--factory-startup", "--python", AUTORIG_BLENDER_INSPECT, "--"};
+// The RESULT line of a Blender script run headless.
+json blender_result(const char* script, const std::vector<std::string>& args) {
+  std::vector<std::string> argv = {"blender", "-b", "--factory-startup", "--python", script, "--"};
   argv.insert(argv.end(), args.begin(), args.end());
   std::string out;
   const int code = run_command(argv, &out, 600);
@@ -44,6 +44,8 @@ json blender_inspect(const std::vector<std::string>& args) {
   }
   return json::parse(out.substr(at + 7, out.find('\n', at) - at - 7));
 }
+
+json blender_inspect(const std::vector<std::string>& args) { return blender_result(AUTORIG_BLENDER_INSPECT, args); }
 
 class RiggedAssetE2E : public ::testing::Test {
  protected:
@@ -114,6 +116,23 @@ TEST_F(RiggedAssetE2E, GltfWithExternalFilesIsPackedAndRigged) {
   EXPECT_EQ(blender["meshes"].size(), a["meshes"].size());
   ASSERT_EQ(blender["armatures"].size(), 1u);
   EXPECT_EQ(blender["armatures"][0]["bones"].size(), 22u);
+}
+
+// The Blender add-on (client/blender), installed from its zip into headless Blender, rigs
+// a user's object through the live server: an armature parented to that object, 22 vertex
+// groups, an Armature modifier after the user's own; materials, UVs, placement untouched;
+// the mesh follows a turned bone.
+TEST_F(RiggedAssetE2E, BlenderAddonRigsTheUsersOwnObject) {
+  const fs::path mesh = fs::path(AUTORIG_SHARED_DATA_DIR) / "kaykit-manny" / "manny_med_mod.gltf";
+  ASSERT_TRUE(fs::exists(mesh)) << mesh;
+  const json r = blender_result(AUTORIG_BLENDER_ADDON_CHECK, {AUTORIG_BLENDER_ADDON_ZIP, service_->address(), mesh.string()});
+  ASSERT_EQ(r["operator"], json({"FINISHED"})) << r.dump();
+  EXPECT_EQ(r["armature"]["parent"], r["body"]);
+  EXPECT_EQ(r["armature"]["bones"].size(), 22u);
+  EXPECT_EQ(r["groups"], r["armature"]["bones"]) << "one vertex group per bone";
+  EXPECT_EQ(r["modifiers"], json({"WEIGHTED_NORMAL", "ARMATURE"}));
+  EXPECT_EQ(r["before"], r["after"]) << "materials, UVs, shape keys, placement untouched";
+  EXPECT_GT(r["moved"].get<double>(), 0.05 * r["extent"].get<double>()) << "the arm follows its bone";
 }
 
 }  // namespace
