@@ -61,29 +61,31 @@ void write_bytes(const std::string& path, const std::string& bytes) {
 }
 
 // A glTF / GLB / VRM input comes back as its own scene with the rig added
-// (core/mesh/gltf_rig_export.h); other formats as the merged mesh.
+// (core/mesh/gltf_rig_export.h); other formats (and --normalize) as the merged mesh, passed
+// through the same exporter so that a .vrm gets its humanoid table either way.
 void write_glb(const ConvertConfig& c, const mesh::RiggedAsset& asset, const rig::StandardRig& r) {
+  std::string bytes;
   if (!c.normalize) {
     std::ifstream in(c.in, std::ios::binary);
     std::ostringstream text;
     text << in.rdbuf();
-    const std::string bytes = std::move(text).str();
-    if (mesh::is_gltf_family(bytes)) {
-      const auto dir = std::filesystem::path(c.in).parent_path().string();
-      auto out = mesh::export_rigged_gltf(bytes, dir.empty() ? "." : dir, c.in, r,
-                                          {c.naming, c.influences, c.png_textures});
-      if (!out.ok()) fail(std::string(out.status().message()));
-      for (const auto& w : out->warnings) std::printf("  warning: %s\n", w.c_str());
-      write_bytes(c.out, out->glb);
-      report(out->truncated_vertices, out->max_dropped_weight, out->unweighted_vertices, c.influences);
-      return;
-    }
+    bytes = std::move(text).str();
   }
-  mesh::GlbExportOptions o;
-  o.naming = c.naming;
-  o.max_influences = c.influences;
-  auto out = mesh::write_glb(c.out, asset, r, o);
+  if (c.normalize || !mesh::is_gltf_family(bytes)) {
+    mesh::GlbExportOptions o;
+    o.naming = c.naming;
+    o.max_influences = c.influences;
+    auto merged = mesh::export_glb(asset, r, o);
+    if (!merged.ok()) fail(std::string(merged.status().message()));
+    bytes = std::move(merged->glb);
+  }
+  const auto dir = std::filesystem::path(c.in).parent_path().string();
+  auto out = mesh::export_rigged_gltf(bytes, dir.empty() ? "." : dir, c.in, r,
+                                      {c.naming, c.influences, c.png_textures, extension(c.out) == ".vrm",
+                                       std::filesystem::path(c.in).stem().string()});
   if (!out.ok()) fail(std::string(out.status().message()));
+  for (const auto& w : out->warnings) std::printf("  warning: %s\n", w.c_str());
+  write_bytes(c.out, out->glb);
   report(out->truncated_vertices, out->max_dropped_weight, out->unweighted_vertices, c.influences);
 }
 
@@ -126,7 +128,7 @@ ConvertConfig parse_convert_args(const std::vector<std::string>& args) {
   c.in = positional[0];
   c.out = positional[1];
   const std::string e = extension(c.out);
-  if (e != ".glb" && e != ".npz") throw std::invalid_argument("OUT must end in .glb or .npz: " + c.out);
+  if (e != ".glb" && e != ".vrm" && e != ".npz") throw std::invalid_argument("OUT must end in .glb, .vrm or .npz: " + c.out);
   return c;
 }
 
@@ -148,7 +150,7 @@ void convert(const ConvertConfig& c) {
   }
   if (c.normalize) mesh::normalize(asset, &r);
   if (extension(c.out) == ".npz") write_npz(c, asset, r);
-  else write_glb(c, asset, r);
+  else write_glb(c, asset, r);  // .glb or .vrm
   std::printf("wrote %s\n", c.out.c_str());
 }
 

@@ -36,6 +36,13 @@ struct PredictConfig {
   bool top_k_given = false;
 };
 
+std::string lower_extension(const fs::path& p) {
+  std::string e = p.extension().string();
+  if (!e.empty() && e[0] == '.') e.erase(0, 1);
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char ch) { return static_cast<char>(std::tolower(ch)); });
+  return e;
+}
+
 PredictConfig parse(const std::vector<std::string>& args) {
   PredictConfig c;
   c.options.set_naming(v1::JOINT_NAMING_VRM);
@@ -77,15 +84,10 @@ PredictConfig parse(const std::vector<std::string>& args) {
   if (c.mesh.empty()) throw std::invalid_argument("MESH (a file or a directory) is required");
   if (!c.npy_out.empty() && !c.top_k_given) c.options.set_skin_top_k(rig::kNumJoints);
   if (!c.glb_out.empty()) c.options.set_return_glb(true);
+  if (lower_extension(c.glb_out) == "vrm") c.options.set_vrm(true);
   return c;
 }
 
-std::string lower_extension(const fs::path& p) {
-  std::string e = p.extension().string();
-  if (!e.empty() && e[0] == '.') e.erase(0, 1);
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char ch) { return static_cast<char>(std::tolower(ch)); });
-  return e;
-}
 
 std::vector<fs::path> meshes_in(const fs::path& dir) {
   const auto& known = mesh::supported_extensions();

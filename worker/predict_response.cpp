@@ -39,6 +39,7 @@ absl::StatusOr<mesh::RiggedScene> rigged_scene(const v1::PredictItem& item, cons
   o.naming = naming_of(item.options().naming());
   o.max_influences = glb_influences_of(item.options());
   o.png_texture_fallback = item.options().png_texture_fallback();
+  o.vrm = item.options().vrm();
   return mesh::export_rigged_gltf(item.source_file().data(), std::nullopt, item.request_id(), rig, o, limits);
 }
 
@@ -134,6 +135,13 @@ absl::StatusOr<v1::PredictResponse> build_response(const v1::PredictItem& item, 
     glb_options.max_influences = glb_influences_of(options);
     absl::StatusOr<mesh::GlbExport> glb = mesh::export_glb(geometry, rig, glb_options);
     if (!glb.ok()) return glb.status();
+    if (options.vrm()) {  // through the scene exporter, which writes the humanoid table
+      v1::PredictItem as_file = item;
+      as_file.mutable_source_file()->set_data(std::move(glb->glb));
+      absl::StatusOr<mesh::RiggedScene> scene = rigged_scene(as_file, rig);
+      if (!scene.ok()) return scene.status();
+      glb->glb = std::move(scene->glb);
+    }
     response.set_glb(std::move(glb->glb));
   }
 

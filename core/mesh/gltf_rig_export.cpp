@@ -238,6 +238,18 @@ void retarget_vrm(json& doc, int first_joint) {
   }
 }
 
+// A minimal VRM 1.0 extension; retarget_vrm fills the humanoid.  meta's required fields only.
+void add_vrm_extension(json& doc, const std::string& name) {
+  doc["extensions"]["VRMC_vrm"] = {
+      {"specVersion", "1.0"},
+      {"meta",
+       {{"name", name}, {"authors", {"unknown"}}, {"licenseUrl", "https://vrm.dev/licenses/1.0/"}}},
+      {"humanoid", {{"humanBones", json::object()}}}};
+  json& used = doc["extensionsUsed"];
+  if (!used.is_array()) used = json::array();
+  if (std::find(used.begin(), used.end(), "VRMC_vrm") == used.end()) used.push_back("VRMC_vrm");
+}
+
 absl::StatusOr<RiggedScene> run(std::string_view input, const std::optional<std::string>& base_dir,
                                 const std::string& source, const rig::StandardRig& rig,
                                 const RiggedSceneOptions& options, const ImportLimits& limits) {
@@ -266,7 +278,10 @@ absl::StatusOr<RiggedScene> run(std::string_view input, const std::optional<std:
   if (!out.contains("nodes")) out["nodes"] = json::array();
   out["asset"]["generator"] = "autorig";
 
-  const bool vrm = out.contains("extensions") && (out["extensions"].contains("VRM") || out["extensions"].contains("VRMC_vrm"));
+  const bool input_vrm =
+      out.contains("extensions") && (out["extensions"].contains("VRM") || out["extensions"].contains("VRMC_vrm"));
+  if (options.vrm && !input_vrm) add_vrm_extension(out, options.vrm_name);
+  const bool vrm = input_vrm || options.vrm;
   Exporter ex{*doc, *scene, *asset, rig, options, source, w, {}, 0, 0, {}, std::move(result)};
   ex.first_joint = static_cast<int>(out["nodes"].size());
   ex.joint_world = add_joint_nodes(out["nodes"], rig, export_joint_names(vrm ? JointNaming::kVrm : options.naming));

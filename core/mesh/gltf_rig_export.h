@@ -16,7 +16,7 @@
 //     their local space untouched.  A skinned node whose old skin did not place all its
 //     vertices by one matrix (saved posed) gets its bind-pose positions baked into a new
 //     POSITION (a warning says normals and morph targets stay in the old frame);
-//   - VRM: the humanoid bone table (VRM 0.x `VRM`, 1.0 `VRMC_vrm`) names the new joints
+//   - VRM (input, or on request — a VRMC_vrm 1.0 extension is added): the humanoid bone table (VRM 0.x `VRM`, 1.0 `VRMC_vrm`) names the new joints
 //     (entries for bones outside the 22 are dropped), the 0.x firstPersonBone the new head;
 //   - on request, PNG fallbacks for WebP-only textures.
 #pragma once
@@ -40,6 +40,10 @@ struct RiggedSceneOptions {
   // WebP-only textures also get a PNG of their pixels (webp_fallback.h), for readers
   // without EXT_texture_webp such as Blender 3.4.  Costs a decode and encode per image.
   bool png_texture_fallback = false;
+  // Write a VRM 1.0 file: a VRMC_vrm extension is added when the input has none (meta:
+  // `vrm_name`, author unknown, the VRM Public License 1.0), its humanoid the 22 joints.
+  bool vrm = false;
+  std::string vrm_name = "autorig";
 };
 
 struct RiggedScene {

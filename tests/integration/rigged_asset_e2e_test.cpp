@@ -4,7 +4,8 @@
 // its WebP textures, asked for), morph targets — that headless Blender (Debian's 3.4)
 // imports with textures, a 22-bone armature, 22 vertex groups per mesh, its shape keys, and
 // that deforms when a bone turns.  A .gltf with an external .bin (the KayKit mannequin) is
-// packed by the client and rigged the same way.
+// packed by the client and rigged the same way; asked for a .vrm, the humanoid table names
+// the 22 joints.
 #include "tests/integration/live_service.h"
 
 #include "client/service_client.h"
@@ -114,6 +115,21 @@ TEST_F(RiggedAssetE2E, GltfWithExternalFilesIsPackedAndRigged) {
   EXPECT_FALSE(b["buffers"][0].contains("uri")) << "the .bin is inside the GLB";
   const json blender = blender_inspect({out.string()});
   EXPECT_EQ(blender["meshes"].size(), a["meshes"].size());
+  ASSERT_EQ(blender["armatures"].size(), 1u);
+  EXPECT_EQ(blender["armatures"][0]["bones"].size(), 22u);
+}
+
+TEST_F(RiggedAssetE2E, VrmOnRequestNamesTheJointsAndOpensInBlender) {
+  const fs::path in = fs::path(AUTORIG_SHARED_DATA_DIR) / "kaykit-manny" / "manny_med_mod.gltf";
+  const fs::path out = fs::path(service_->data_dir()) / "manny.vrm";
+  predict(in.string(), out.string());
+  const json b = glb_json(out.string());
+  const json& vrm = b["extensions"]["VRMC_vrm"];
+  EXPECT_EQ(vrm["specVersion"], "1.0");
+  ASSERT_EQ(vrm["humanoid"]["humanBones"].size(), 22u);
+  const int hips = vrm["humanoid"]["humanBones"]["hips"]["node"].get<int>();
+  EXPECT_EQ(b["nodes"][static_cast<std::size_t>(hips)]["name"], "hips");
+  const json blender = blender_inspect({out.string()});
   ASSERT_EQ(blender["armatures"].size(), 1u);
   EXPECT_EQ(blender["armatures"][0]["bones"].size(), 22u);
 }

@@ -219,6 +219,25 @@ TEST(GltfRigExport, VrmHumanoidNamesTheNewJoints) {
   EXPECT_EQ(again->humanoid.size(), 22u);
 }
 
+TEST(GltfRigExport, WritesAVrmOnRequest) {
+  RiggedSceneOptions o;
+  o.vrm = true;
+  o.vrm_name = "quad";
+  const RiggedScene out = round_trip(skinned_quad().glb(), o);
+  const json d = doc_of(out.glb);
+  const json& vrm = d["extensions"]["VRMC_vrm"];
+  EXPECT_EQ(vrm["specVersion"], "1.0");
+  EXPECT_EQ(vrm["meta"]["name"], "quad");
+  EXPECT_FALSE(vrm["meta"]["authors"].empty());
+  EXPECT_TRUE(vrm["meta"].contains("licenseUrl"));
+  EXPECT_EQ(vrm["humanoid"]["humanBones"].size(), 22u);
+  EXPECT_EQ(d["extensionsUsed"], json({"VRMC_vrm"}));
+  auto again = import_asset_bytes(out.glb, "vrm");
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->format, "vrm");
+  EXPECT_EQ(again->humanoid.size(), 22u);
+}
+
 std::string webp_2x2() {
   const std::uint8_t rgba[16] = {255, 0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255, 255, 255, 255, 255};
   std::uint8_t* out = nullptr;
