@@ -5,6 +5,8 @@
 #include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/import.h"
 #include "core/mesh/normalize.h"
+#include "core/mesh/self_contained.h"
+#include "core/mesh/skin_transfer.h"
 #include "core/rig/map_rig.h"
 
 #include <algorithm>
@@ -60,18 +62,19 @@ void write_bytes(const std::string& path, const std::string& bytes) {
   if (!f.flush()) fail(path + ": write failed");
 }
 
-// A glTF / GLB / VRM input comes back as its own scene with the rig added
-// (core/mesh/gltf_rig_export.h); other formats (and --normalize) as the merged mesh, passed
-// through the same exporter so that a .vrm gets its humanoid table either way.
+// The input as a self-contained glTF (core/mesh/self_contained.h: a glTF-family file
+// packed, OBJ/FBX/DAE converted keeping materials and textures) comes back as its own scene
+// with the rig added (core/mesh/gltf_rig_export.h); anything else, and --normalize, as the
+// merged mesh, through the same exporter so that a .vrm gets its humanoid table either way.
 void write_glb(const ConvertConfig& c, const mesh::RiggedAsset& asset, const rig::StandardRig& r) {
   std::string bytes;
   if (!c.normalize) {
-    std::ifstream in(c.in, std::ios::binary);
-    std::ostringstream text;
-    text << in.rdbuf();
-    bytes = std::move(text).str();
+    auto file = mesh::read_self_contained(c.in);
+    if (!file.ok()) fail(std::string(file.status().message()));
+    for (const auto& w : file->warnings) std::printf("  warning: %s\n", w.c_str());
+    if (mesh::is_gltf_family(file->bytes)) bytes = std::move(file->bytes);
   }
-  if (c.normalize || !mesh::is_gltf_family(bytes)) {
+  if (bytes.empty()) {
     mesh::GlbExportOptions o;
     o.naming = c.naming;
     o.max_influences = c.influences;
@@ -79,8 +82,18 @@ void write_glb(const ConvertConfig& c, const mesh::RiggedAsset& asset, const rig
     if (!merged.ok()) fail(std::string(merged.status().message()));
     bytes = std::move(merged->glb);
   }
-  const auto dir = std::filesystem::path(c.in).parent_path().string();
-  auto out = mesh::export_rigged_gltf(bytes, dir.empty() ? "." : dir, c.in, r,
+  // A converted file's vertices are assimp's (one per corner): each takes the weights of the
+  // input vertex at its position.
+  rig::StandardRig rig = r;
+  auto scene_asset = mesh::import_asset_bytes(bytes, "glb");
+  if (!scene_asset.ok()) fail(std::string(scene_asset.status().message()));
+  if (scene_asset->vertex_count() != asset.vertex_count() || scene_asset->vertices != asset.vertices) {
+    mesh::SkinTransferOptions nearest;
+    nearest.k = 1;
+    nearest.snap_coincident = true;
+    rig.skin = mesh::transfer_skin(asset.vertices, r.skin, scene_asset->vertices, nearest);
+  }
+  auto out = mesh::export_rigged_gltf(bytes, std::nullopt, c.in, rig,
                                       {c.naming, c.influences, c.png_textures, extension(c.out) == ".vrm",
                                        std::filesystem::path(c.in).stem().string()});
   if (!out.ok()) fail(std::string(out.status().message()));

@@ -6,7 +6,7 @@
 #include "client/synth_command.h"
 
 #include "core/io/npy.h"
-#include "core/mesh/glb_pack.h"
+#include "core/mesh/self_contained.h"
 #include "core/mesh/import.h"
 #include "core/rig/skeleton.h"
 
@@ -116,17 +116,16 @@ Outcome predict_one(ServiceClient& client, const PredictConfig& c, const fs::pat
     v1::PredictRequest request;
     // A .gltf goes as one GLB with the buffers and images it references (the server
     // cannot see the folder); every other file as it is.
-    std::vector<std::string> pack_warnings;
-    absl::StatusOr<std::string> read = mesh::read_self_contained(mesh.string(), pack_warnings);
+    absl::StatusOr<mesh::SelfContained> read = mesh::read_self_contained(mesh.string());
     if (!read.ok())
       throw CommandError(read.status().code() == absl::StatusCode::kNotFound ? exit_code::kFailure
                                                                               : exit_code::kInvalidInput,
                          std::string(read.status().message()));
-    for (const std::string& w : pack_warnings) spdlog::warn("{}: {}", mesh.string(), w);
-    std::string bytes = std::move(*read);
-    const bool packed = lower_extension(mesh) == "gltf";
+    for (const std::string& w : read->warnings) spdlog::warn("{}: {}", mesh.string(), w);
+    std::string bytes = std::move(read->bytes);
+    const bool converted = read->format_hint == "glb" && lower_extension(mesh) != "glb";
     auto* file = request.mutable_mesh()->mutable_file();
-    file->set_format_hint(packed ? mesh.stem().string() + ".glb" : mesh.filename().string());
+    file->set_format_hint(converted ? mesh.stem().string() + ".glb" : mesh.filename().string());
     *request.mutable_options() = c.options;
     if (c.joints) request.mutable_joints()->Add(c.joints->begin(), c.joints->end());
     // The bytes are still needed for the npy layout (the vertices, locally imported).

@@ -1,7 +1,7 @@
 #include "worker/batch_predict_job.h"
 
 #include "core/io/zip_writer.h"
-#include "core/mesh/glb_pack.h"
+#include "core/mesh/self_contained.h"
 #include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/import.h"
 #include "proto/convert/predict_layout.h"
@@ -228,7 +228,21 @@ void run_batch_predict(const v1::JobLease& lease, const BatchPredictOptions& opt
     for (std::size_t i = begin; i < end; ++i) {
       MeshOutcome& o = outcomes[i];
       const auto t0 = Clock::now();
-      absl::StatusOr<mesh::RiggedAsset> asset = mesh::import_asset((mesh_dir / o.file).string(), options.import);
+      // With a GLB asked for, the mesh is read as it will be rigged: self-contained (a .gltf
+      // packed, OBJ/FBX/DAE converted keeping their materials), the scene exporter's input.
+      std::string source_file;
+      absl::StatusOr<mesh::RiggedAsset> asset = absl::UnknownError("not read");
+      if (spec.options().return_glb()) {
+        absl::StatusOr<mesh::SelfContained> file = mesh::read_self_contained((mesh_dir / o.file).string(), options.import);
+        if (file.ok()) {
+          asset = mesh::import_asset_bytes(file->bytes, file->format_hint, options.import, o.file);
+          if (mesh::is_gltf_family(file->bytes)) source_file = std::move(file->bytes);
+        } else {
+          asset = file.status();
+        }
+      } else {
+        asset = mesh::import_asset((mesh_dir / o.file).string(), options.import);
+      }
       o.seconds = seconds_since(t0);
       if (!asset.ok()) {
         // As the server answers Predict: an unsupported format stays UNIMPLEMENTED, anything
@@ -247,14 +261,9 @@ void run_batch_predict(const v1::JobLease& lease, const BatchPredictOptions& opt
                                                        asset->vertices.data() + asset->vertices.size());
       item->mutable_mesh()->mutable_faces()->Assign(asset->faces.data(), asset->faces.data() + asset->faces.size());
       *item->mutable_options() = spec.options();
-      if (spec.options().return_glb()) {  // the GLB is the file's own scene (worker_service.proto)
-        std::vector<std::string> pack_warnings;
-        absl::StatusOr<std::string> bytes =
-            mesh::read_self_contained((mesh_dir / o.file).string(), pack_warnings, options.import);
-        if (bytes.ok() && mesh::is_gltf_family(*bytes)) {
-          item->mutable_source_file()->set_data(std::move(*bytes));
-          item->mutable_source_file()->set_format_hint("glb");
-        }
+      if (!source_file.empty()) {  // the GLB is the file's own scene (worker_service.proto)
+        item->mutable_source_file()->set_data(std::move(source_file));
+        item->mutable_source_file()->set_format_hint("glb");
       }
       outcome_of.push_back(i);
       vertices.push_back(std::move(asset->vertices));

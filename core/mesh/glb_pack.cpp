@@ -5,9 +5,6 @@
 
 #include <algorithm>
 #include <cctype>
-#include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <new>
 
 namespace autorig::mesh {
@@ -124,27 +121,6 @@ absl::StatusOr<PackedGlb> pack_glb(std::string_view bytes, const std::optional<s
   } catch (const std::bad_alloc&) {
     return absl::ResourceExhaustedError(str_cat(what, ": out of memory while packing"));
   }
-}
-
-absl::StatusOr<std::string> read_self_contained(const std::string& path, std::vector<std::string>& warnings,
-                                                const ImportLimits& limits) {
-  std::error_code ec;
-  const auto size = std::filesystem::file_size(path, ec);
-  if (ec) return absl::NotFoundError(str_cat(path, ": cannot open: ", ec.message()));
-  if (static_cast<std::int64_t>(size) > limits.max_file_bytes)
-    return absl::InvalidArgumentError(str_cat(path, ": ", size, " bytes exceed the file size limit of ", limits.max_file_bytes));
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (!in) return absl::NotFoundError(str_cat(path, ": read failed"));
-  std::string bytes = std::move(text).str();
-  const auto first = bytes.find_first_not_of(" \t\r\n\xEF\xBB\xBF");
-  if (first == std::string::npos || bytes[first] != '{') return bytes;  // GLB, VRM, FBX, OBJ, …: as it is
-  const std::string dir = std::filesystem::path(path).parent_path().string();
-  auto packed = pack_glb(bytes, dir.empty() ? "." : dir, path, limits);
-  if (!packed.ok()) return packed.status();
-  warnings.insert(warnings.end(), packed->warnings.begin(), packed->warnings.end());
-  return std::move(packed->glb);
 }
 
 }  // namespace autorig::mesh

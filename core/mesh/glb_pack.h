@@ -41,10 +41,4 @@ struct PackedGlb {
 absl::StatusOr<PackedGlb> pack_glb(std::string_view bytes, const std::optional<std::string>& base_dir,
                                    std::string_view what, const ImportLimits& limits = {});
 
-// The file at `path` as bytes that need nothing beside them: a glTF JSON file is packed
-// with what it references in its folder (pack_glb); any other file comes back as it is.
-// Warnings of the packing are appended to `warnings`.
-absl::StatusOr<std::string> read_self_contained(const std::string& path, std::vector<std::string>& warnings,
-                                                const ImportLimits& limits = {});
-
 }  // namespace autorig::mesh

@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 
 namespace autorig::itest {
 namespace {
@@ -132,6 +133,25 @@ TEST_F(RiggedAssetE2E, VrmOnRequestNamesTheJointsAndOpensInBlender) {
   const json blender = blender_inspect({out.string()});
   ASSERT_EQ(blender["armatures"].size(), 1u);
   EXPECT_EQ(blender["armatures"][0]["bones"].size(), 22u);
+}
+
+TEST_F(RiggedAssetE2E, ObjWithMtlAndTextureKeepsItsMaterial) {
+  const fs::path dir = fs::path(service_->data_dir()) / "obj";
+  fs::create_directories(dir / "tex");
+  const std::string png = "\x89PNG\r\n\x1a\n-pixels-";
+  std::ofstream(dir / "tex" / "skin.png", std::ios::binary) << png;
+  std::ofstream(dir / "box.mtl") << "newmtl skin\nKd 0.8 0.6 0.5\nmap_Kd tex/skin.png\n";
+  std::ofstream(dir / "box.obj") << "mtllib box.mtl\nusemtl skin\n" << box_obj();
+  const fs::path out = dir / "box.glb";
+  predict((dir / "box.obj").string(), out.string());
+  const json b = glb_json(out.string());
+  bool textured = false;
+  for (const json& m : b["materials"])
+    textured |= m.value("name", "") == "skin" && m["pbrMetallicRoughness"].contains("baseColorTexture");
+  EXPECT_TRUE(textured) << b["materials"];
+  ASSERT_EQ(b["images"].size(), 1u);
+  EXPECT_TRUE(b["images"][0].contains("bufferView")) << "the texture travelled inside the file";
+  EXPECT_TRUE(b["meshes"][0]["primitives"][0]["attributes"].contains("JOINTS_0"));
 }
 
 // The Blender add-on (client/blender), installed from its zip into headless Blender, rigs

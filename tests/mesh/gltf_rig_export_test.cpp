@@ -3,7 +3,8 @@
 // UVs, morph targets, node transforms); instanced meshes get their own copy; points are
 // bound to the hips; a file saved posed is baked; VRM humanoid tables name the new joints;
 // WebP textures get PNG fallbacks on request; a .gltf and its files pack into one GLB.
-#include "core/mesh/glb_pack.h"
+#include "core/mesh/self_contained.h"
+#include "core/mesh/gltf_document.h"
 #include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/import.h"
 #include "core/mesh/skin_influences.h"
@@ -14,6 +15,7 @@
 #include <gtest/gtest.h>
 #include <webp/encode.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <unistd.h>
@@ -303,9 +305,11 @@ TEST(GlbPack, EmbedsTheBuffersAndImagesOfItsFolderOnly) {
   std::ofstream(dir / "scene.bin", std::ios::binary) << g.bin;
   std::ofstream(dir / "scene.gltf") << g.with_buffer("scene.bin").dump();
 
-  std::vector<std::string> warnings;
-  auto packed = read_self_contained((dir / "scene.gltf").string(), warnings);
-  ASSERT_TRUE(packed.ok()) << packed.status();
+  auto read = read_self_contained((dir / "scene.gltf").string());
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(read->format_hint, "glb");
+  const std::vector<std::string>& warnings = read->warnings;
+  const std::string* packed = &read->bytes;
   ASSERT_EQ(packed->substr(0, 4), "glTF");
   const json d = doc_of(*packed);
   EXPECT_EQ(d["images"][0]["mimeType"], "image/png");
@@ -322,6 +326,39 @@ TEST(GlbPack, EmbedsTheBuffersAndImagesOfItsFolderOnly) {
   auto from_pack = import_asset_bytes(*packed, "glb");
   ASSERT_TRUE(from_file.ok() && from_pack.ok()) << from_pack.status();
   EXPECT_EQ(from_pack->vertices, from_file->vertices);
+  std::filesystem::remove_all(dir);
+}
+
+// An OBJ with its .mtl and texture: converted by assimp keeping the material and the texture
+// (embedded), the same surface.
+TEST(SelfContained, ObjWithMtlAndTextureKeepsItsMaterial) {
+  const auto dir = std::filesystem::temp_directory_path() / ("autorig_obj_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir / "tex");
+  const std::string png = "\x89PNG\r\n\x1a\n-pixels-";
+  std::ofstream(dir / "tex" / "skin.png", std::ios::binary) << png;
+  std::ofstream(dir / "box.mtl") << "newmtl skin\nKd 0.8 0.6 0.5\nmap_Kd tex/skin.png\n";
+  std::ofstream(dir / "box.obj") << "mtllib box.mtl\n"
+                                    "v -0.5 0 0\nv 0.5 0 0\nv 0.5 1.8 0\nv -0.5 1.8 0\n"
+                                    "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+                                    "usemtl skin\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n";
+  auto read = read_self_contained((dir / "box.obj").string());
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(read->format_hint, "glb");
+  const json d = doc_of(read->bytes);
+  const auto material = std::find_if(d["materials"].begin(), d["materials"].end(),
+                                     [](const json& m) { return m.value("name", "") == "skin"; });
+  ASSERT_NE(material, d["materials"].end()) << d["materials"];
+  ASSERT_TRUE((*material)["pbrMetallicRoughness"].contains("baseColorTexture"));
+  ASSERT_EQ(d["images"].size(), 1u);
+  EXPECT_EQ(d["images"][0]["mimeType"], "image/png");
+  EXPECT_FALSE(d["images"][0].contains("uri")) << "the texture is inside the GLB";
+  EXPECT_TRUE(d["meshes"][0]["primitives"][0]["attributes"].contains("TEXCOORD_0"));
+  auto from_obj = import_asset((dir / "box.obj").string());
+  auto from_glb = import_asset_bytes(read->bytes, "glb");
+  ASSERT_TRUE(from_obj.ok() && from_glb.ok()) << from_glb.status();
+  EXPECT_EQ(from_glb->face_count(), from_obj->face_count());
+  EXPECT_LT((from_glb->vertices.rowwise().maxCoeff() - from_obj->vertices.rowwise().maxCoeff()).norm(), 1e-6f);
+  EXPECT_LT((from_glb->vertices.rowwise().minCoeff() - from_obj->vertices.rowwise().minCoeff()).norm(), 1e-6f);
   std::filesystem::remove_all(dir);
 }
 
