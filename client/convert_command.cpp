@@ -2,6 +2,7 @@
 
 #include "client/flag_value.h"
 #include "core/io/npz_writer.h"
+#include "core/mesh/fbx_export.h"
 #include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/import.h"
 #include "core/mesh/normalize.h"
@@ -102,6 +103,19 @@ void write_glb(const ConvertConfig& c, const mesh::RiggedAsset& asset, const rig
   report(out->truncated_vertices, out->max_dropped_weight, out->unweighted_vertices, c.influences);
 }
 
+// FBX: the merged mesh and the 22 joints (core/mesh/fbx_export.h); materials stay behind.
+void write_fbx(const ConvertConfig& c, const mesh::RiggedAsset& asset, const rig::StandardRig& r) {
+  mesh::GlbExportOptions o;
+  o.naming = c.naming;
+  o.max_influences = c.influences;
+  auto merged = mesh::export_glb(asset, r, o);
+  if (!merged.ok()) fail(std::string(merged.status().message()));
+  auto fbx = mesh::glb_to_fbx(merged->glb, c.in);
+  if (!fbx.ok()) fail(std::string(fbx.status().message()));
+  write_bytes(c.out, *fbx);
+  report(merged->truncated_vertices, merged->max_dropped_weight, merged->unweighted_vertices, c.influences);
+}
+
 }  // namespace
 
 ConvertConfig parse_convert_args(const std::vector<std::string>& args) {
@@ -141,7 +155,8 @@ ConvertConfig parse_convert_args(const std::vector<std::string>& args) {
   c.in = positional[0];
   c.out = positional[1];
   const std::string e = extension(c.out);
-  if (e != ".glb" && e != ".vrm" && e != ".npz") throw std::invalid_argument("OUT must end in .glb, .vrm or .npz: " + c.out);
+  if (e != ".glb" && e != ".vrm" && e != ".fbx" && e != ".npz")
+    throw std::invalid_argument("OUT must end in .glb, .vrm, .fbx or .npz: " + c.out);
   return c;
 }
 
@@ -163,6 +178,7 @@ void convert(const ConvertConfig& c) {
   }
   if (c.normalize) mesh::normalize(asset, &r);
   if (extension(c.out) == ".npz") write_npz(c, asset, r);
+  else if (extension(c.out) == ".fbx") write_fbx(c, asset, r);
   else write_glb(c, asset, r);  // .glb or .vrm
   std::printf("wrote %s\n", c.out.c_str());
 }

@@ -1,6 +1,7 @@
 // `rigctl convert IN OUT [options]`: any supported rigged file → the standard 22-joint rig
 // (a studio's Mixamo or VRM character mapped onto core/rig/skeleton.h), written as a rigged
-// GLB or the competition's npz, chosen by OUT's extension (.glb / .npz).  A glTF / GLB / VRM
+// GLB, a VRM, an FBX (the merged mesh and the joints, core/mesh/fbx_export.h) or the
+// competition's npz, chosen by OUT's extension (.glb / .vrm / .fbx / .npz).  A glTF / GLB / VRM
 // input comes back as its own scene with the rig added (core/mesh/gltf_rig_export.h).
 //
 //   --naming vrm|mixamo|standard   joint names in a GLB (default vrm)

@@ -135,6 +135,19 @@ TEST_F(RiggedAssetE2E, VrmOnRequestNamesTheJointsAndOpensInBlender) {
   EXPECT_EQ(blender["armatures"][0]["bones"].size(), 22u);
 }
 
+TEST_F(RiggedAssetE2E, FbxOutOpensInBlenderWithTheRig) {
+  const fs::path in = fs::path(AUTORIG_SHARED_DATA_DIR) / "kaykit-manny" / "manny_med_mod.gltf";
+  const fs::path out = fs::path(service_->data_dir()) / "manny.fbx";
+  predict(in.string(), out.string());
+  const json blender = blender_inspect({out.string(), "leftUpperArm", "45"});
+  ASSERT_EQ(blender["armatures"].size(), 1u);
+  EXPECT_EQ(blender["armatures"][0]["bones"].size(), 22u);
+  ASSERT_EQ(blender["meshes"].size(), 1u);
+  EXPECT_EQ(blender["meshes"][0]["vertices"], 6578);
+  EXPECT_EQ(blender["meshes"][0]["groups"].size(), 22u);
+  EXPECT_GT(blender["moved"]["body"].get<double>(), 0.0);
+}
+
 TEST_F(RiggedAssetE2E, ObjWithMtlAndTextureKeepsItsMaterial) {
   const fs::path dir = fs::path(service_->data_dir()) / "obj";
   fs::create_directories(dir / "tex");

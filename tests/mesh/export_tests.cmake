@@ -32,3 +32,8 @@ target_link_libraries(convert_command_test PRIVATE autorig_gltf_validator)
 # but the rig round-trips (core/mesh/gltf_rig_export.h): label data.
 autorig_test(rigged_scene_data_test data mesh/rigged_scene_data_test.cpp)
 target_link_libraries(rigged_scene_data_test PRIVATE autorig_gltf_validator)
+
+# FBX out: the NULL-record repair and a headless Blender import that must deform as our
+# LBS (tests/integration/blender_fbx_pose.py): label integration.
+autorig_test(fbx_blender_test integration mesh/fbx_blender_test.cpp)
+target_compile_definitions(fbx_blender_test PRIVATE AUTORIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
