@@ -128,15 +128,10 @@ Outcome predict_one(ServiceClient& client, const PredictConfig& c, const fs::pat
     file->set_format_hint(converted ? mesh.stem().string() + ".glb" : mesh.filename().string());
     *request.mutable_options() = c.options;
     if (c.joints) request.mutable_joints()->Add(c.joints->begin(), c.joints->end());
-    // FBX is written here from the response (core/mesh/fbx_export.h), not returned.
     const bool fbx = lower_extension(glb_out) == "fbx";
-    const int influences = c.options.glb_influences() == 0 ? 4 : static_cast<int>(c.options.glb_influences());
-    if (fbx) {
-      request.mutable_options()->set_return_glb(false);
-      request.mutable_options()->set_skin_top_k(std::max<std::uint32_t>(c.options.skin_top_k(), influences));
-    }
-    // The bytes are still needed for the npy layout and FBX (the vertices, locally imported).
-    if (npy_out.empty() && !fbx) file->set_data(std::move(bytes));
+    if (fbx) request.mutable_options()->set_output_format(v1::OUTPUT_FORMAT_FBX);
+    // The bytes are still needed for the npy layout (the vertices, locally imported).
+    if (npy_out.empty()) file->set_data(std::move(bytes));
     else file->set_data(bytes);
 
     v1::PredictResponse response;
@@ -144,7 +139,9 @@ Outcome predict_one(ServiceClient& client, const PredictConfig& c, const fs::pat
     client.check(client.stub().Predict(ctx.get(), request, &response), "Predict " + mesh.string());
     out.json.update(response_summary(response));
     if (fbx) {
-      write_rigged_fbx(glb_out, response, bytes, file->format_hint(), influences);
+      if (response.fbx().empty())
+        throw CommandError(exit_code::kFailure, "Predict " + mesh.string() + ": the response has no FBX");
+      write_bytes(glb_out, response.fbx());
       out.json["fbx"] = glb_out;
     } else if (!glb_out.empty()) {
       if (response.glb().empty())

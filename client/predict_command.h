@@ -7,8 +7,8 @@
 //                      as one GLB with the buffers and images of its folder it names; an
 //                      OBJ (+ MTL, textures), FBX or DAE converted to a GLB that keeps its
 //                      materials and textures (core/mesh/self_contained.h).  -o OUT.fbx:
-//                      an FBX of the merged mesh and the joints, written here from the
-//                      response (core/mesh/fbx_export.h; materials stay behind).
+//                      an FBX of the merged mesh and the joints (output_format FBX,
+//                      core/mesh/fbx_export.h; materials stay behind).
 //   --npy DIR          the competition layout (core/mesh/competition_export.h) in the
 //                      competition's normalized cube: predict_skeleton.npy (22,3),
 //                      predict_skin.npy (N,22) dense, transformed_vertices.npy (N,3)

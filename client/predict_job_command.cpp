@@ -93,6 +93,10 @@ int run_predict_job(const std::vector<std::string>& raw) {
     const auto value = [&]() -> const std::string& { return flag_value(args, i); };
     if (a == "-o" || a == "--out") out = value();
     else if (a == "--glb") spec.mutable_options()->set_return_glb(true);
+    else if (a == "--fbx") {
+      spec.mutable_options()->set_return_glb(true);
+      spec.mutable_options()->set_output_format(v1::OUTPUT_FORMAT_FBX);
+    }
     else if (a == "--top-k") spec.mutable_options()->set_skin_top_k(static_cast<std::uint32_t>(parse_uint_option(a, value(), 22)));
     else if (a == "--seed") spec.mutable_options()->set_seed(parse_uint_option(a, value(), ~std::uint64_t{0}));
     else if (a == "--naming") {

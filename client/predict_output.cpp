@@ -3,8 +3,6 @@
 #include "client/service_client.h"
 
 #include "core/mesh/competition_export.h"
-#include "core/mesh/fbx_export.h"
-#include "core/mesh/glb_export.h"
 #include "core/mesh/import.h"
 #include "core/rig/skeleton.h"
 #include "proto/convert/predict_layout.h"
@@ -69,24 +67,6 @@ void write_competition_layout(const std::string& dir, const autorig::v1::Predict
   if (!layout.ok()) throw CommandError(exit_code::kInvalidInput, std::string(layout.status().message()));
   if (auto st = mesh::write_competition_prediction(dir, layout->rig, layout->vertices); !st.ok())
     throw CommandError(exit_code::kFailure, dir + ": " + std::string(st.message()));
-}
-
-void write_rigged_fbx(const std::string& path, const autorig::v1::PredictResponse& response,
-                      std::string_view mesh_bytes, std::string_view format_hint, int influences) {
-  auto asset = mesh::import_asset_bytes(mesh_bytes, format_hint, {}, std::string(format_hint));
-  if (!asset.ok())
-    throw CommandError(exit_code::kInvalidInput, "cannot import the mesh here: " + std::string(asset.status().message()));
-  const rig::StandardRig rig = rig_from_response(response, asset->vertex_count());
-  mesh::GlbExportOptions o;
-  o.naming = response.joint_names_size() > 0 && response.joint_names(0).rfind("mixamorig:", 0) == 0
-                 ? mesh::JointNaming::kMixamo
-                 : mesh::JointNaming::kVrm;
-  o.max_influences = influences;
-  auto glb = mesh::export_glb(*asset, rig, o);
-  if (!glb.ok()) throw CommandError(exit_code::kFailure, path + ": " + std::string(glb.status().message()));
-  auto fbx = mesh::glb_to_fbx(glb->glb, path);
-  if (!fbx.ok()) throw CommandError(exit_code::kFailure, std::string(fbx.status().message()));
-  write_bytes(path, *fbx);
 }
 
 }  // namespace autorig::client

@@ -34,9 +34,5 @@ void write_bytes(const std::string& path, std::string_view bytes);
 void write_competition_layout(const std::string& dir, const autorig::v1::PredictResponse& response,
                               std::string_view mesh_bytes, std::string_view format_hint);
 
-// An FBX at `path` (core/mesh/fbx_export.h): the mesh imported here as for the layout, the
-// response's joints and skin, the merged mesh with `influences` weights a vertex.
-void write_rigged_fbx(const std::string& path, const autorig::v1::PredictResponse& response,
-                      std::string_view mesh_bytes, std::string_view format_hint, int influences);
 
 }  // namespace autorig::client

@@ -295,9 +295,12 @@ void run_batch_predict(const v1::JobLease& lease, const BatchPredictOptions& opt
           continue;
         }
         std::vector<std::pair<std::string, std::string>> members = std::move(*npy);
-        if (spec.options().return_glb()) members.emplace_back(".glb", response.glb());
+        if (spec.options().return_glb() && spec.options().output_format() == v1::OUTPUT_FORMAT_FBX)
+          members.emplace_back(".fbx", response.fbx());
+        else if (spec.options().return_glb())
+          members.emplace_back(".glb", response.glb());
         for (auto& [name, bytes] : members) {
-          const std::string member = name == ".glb" ? o.stem + ".glb" : absl::StrCat(o.stem, "/", name);
+          const std::string member = name[0] == '.' ? o.stem + name : absl::StrCat(o.stem, "/", name);
           if (absl::Status s = zip.add(member, std::move(bytes)); !s.ok()) {
             o.status = absl::InternalError(s.message());
             break;

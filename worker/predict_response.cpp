@@ -1,5 +1,6 @@
 #include "worker/predict_response.h"
 
+#include "core/mesh/fbx_export.h"
 #include "core/mesh/glb_export.h"
 #include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/skin_influences.h"
@@ -116,16 +117,15 @@ absl::StatusOr<v1::PredictResponse> build_response(const v1::PredictItem& item, 
     response.add_warnings("no skin model: skin weights were not predicted");
   }
 
-  if (options.return_glb() && item.has_source_file()) {
-    if (rig.skin.cols() != V)
-      return absl::FailedPreconditionError("return_glb needs skin weights, and no skin model is serving");
+  const bool fbx = options.output_format() == v1::OUTPUT_FORMAT_FBX;
+  if (options.return_glb() && rig.skin.cols() != V)
+    return absl::FailedPreconditionError("return_glb needs skin weights, and no skin model is serving");
+  if (options.return_glb() && item.has_source_file() && !fbx) {
     absl::StatusOr<mesh::RiggedScene> scene = rigged_scene(item, rig);
     if (!scene.ok()) return scene.status();
     for (std::string& w : scene->warnings) response.add_warnings(std::move(w));
     response.set_glb(std::move(scene->glb));
   } else if (options.return_glb()) {
-    if (rig.skin.cols() != V)
-      return absl::FailedPreconditionError("return_glb needs skin weights, and no skin model is serving");
     mesh::RiggedAsset geometry;
     geometry.source = item.request_id();
     geometry.vertices = mesh.vertices;
@@ -135,14 +135,19 @@ absl::StatusOr<v1::PredictResponse> build_response(const v1::PredictItem& item, 
     glb_options.max_influences = glb_influences_of(options);
     absl::StatusOr<mesh::GlbExport> glb = mesh::export_glb(geometry, rig, glb_options);
     if (!glb.ok()) return glb.status();
-    if (options.vrm()) {  // through the scene exporter, which writes the humanoid table
+    if (fbx) {  // the merged mesh and the joints (core/mesh/fbx_export.h)
+      absl::StatusOr<std::string> file = mesh::glb_to_fbx(glb->glb, item.request_id());
+      if (!file.ok()) return file.status();
+      response.set_fbx(std::move(*file));
+    } else if (options.vrm()) {  // through the scene exporter, which writes the humanoid table
       v1::PredictItem as_file = item;
       as_file.mutable_source_file()->set_data(std::move(glb->glb));
       absl::StatusOr<mesh::RiggedScene> scene = rigged_scene(as_file, rig);
       if (!scene.ok()) return scene.status();
-      glb->glb = std::move(scene->glb);
+      response.set_glb(std::move(scene->glb));
+    } else {
+      response.set_glb(std::move(glb->glb));
     }
-    response.set_glb(std::move(glb->glb));
   }
 
   *response.mutable_model() = context.model;

@@ -36,6 +36,9 @@ faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 
 boxed = client.predict(vertices, faces, top_k=22)
 check(boxed.skin.shape == (8, 22), f"array skin shape {boxed.skin.shape}")
 
+fbx = client.predict(mesh_file, return_glb=True, output_format="fbx")
+check(fbx.fbx[:20] == b"Kaydara FBX Binary  " and not fbx.glb, "an FBX came back instead of the GLB")
+
 packed = client.predict(gltf_file, return_glb=True)
 check(packed.glb[:4] == b"glTF", "a .gltf with an external .bin is packed and rigged")
 

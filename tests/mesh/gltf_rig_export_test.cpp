@@ -221,6 +221,29 @@ TEST(GltfRigExport, VrmHumanoidNamesTheNewJoints) {
   EXPECT_EQ(again->humanoid.size(), 22u);
 }
 
+TEST(GltfRigExport, Vrm0HumanoidAndFirstPersonNameTheNewJoints) {
+  GltfBuilder g = skinned_quad();
+  g.j["extensionsUsed"] = {"VRM"};
+  g.j["extensions"]["VRM"] = {{"exporterVersion", "UniVRM-0.99"},
+                              {"meta", {{"title", "quad"}}},
+                              {"humanoid", {{"humanBones", {{{"bone", "hips"}, {"node", 0}}, {{"bone", "spine"}, {"node", 1}}}}}},
+                              {"firstPerson", {{"firstPersonBone", 1}}},
+                              {"secondaryAnimation", {{"boneGroups", json::array()}}}};
+  const RiggedScene out = round_trip(g.glb());
+  const json d = doc_of(out.glb);
+  const json& vrm = d["extensions"]["VRM"];
+  EXPECT_EQ(vrm["meta"], g.j["extensions"]["VRM"]["meta"]);
+  EXPECT_EQ(vrm["secondaryAnimation"], g.j["extensions"]["VRM"]["secondaryAnimation"]);
+  ASSERT_EQ(vrm["humanoid"]["humanBones"].size(), 22u);
+  EXPECT_EQ(vrm["humanoid"]["humanBones"][0]["bone"], "hips");
+  EXPECT_EQ(vrm["humanoid"]["humanBones"][0]["node"], 3);
+  EXPECT_EQ(vrm["firstPerson"]["firstPersonBone"], 3 + rig::kHead);
+  EXPECT_FALSE(d["extensions"].contains("VRMC_vrm")) << "a 0.x file stays 0.x";
+  auto again = import_asset_bytes(out.glb, "vrm");
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->humanoid.size(), 22u);
+}
+
 TEST(GltfRigExport, WritesAVrmOnRequest) {
   RiggedSceneOptions o;
   o.vrm = true;

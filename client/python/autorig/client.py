@@ -46,6 +46,7 @@ class Prediction:
             weights = np.asarray(s.weights, dtype=np.float32).reshape(s.vertex_count, s.k)
             np.add.at(self.skin, (np.repeat(np.arange(s.vertex_count), s.k), joints.ravel()), weights.ravel())
         self.glb = response.glb
+        self.fbx = response.fbx
         self.warnings = list(response.warnings)
         self.skeleton_model = response.model.skeleton_model_id
         self.skin_model = response.model.skin_model_id
@@ -86,11 +87,12 @@ class Client:
     # -- prediction -------------------------------------------------------------------
 
     def predict(self, mesh, faces=None, *, return_glb=False, naming="vrm", influences=4, top_k=4, seed=0,
-                joints=None, png_textures=False, request_id=""):
+                joints=None, png_textures=False, vrm=False, output_format="glb", request_id=""):
         """Rigs a mesh file (path: GLB/glTF/VRM/FBX/OBJ/…; a .gltf is packed with the files it
         names) or arrays (`mesh` (V, 3) vertices, `faces` (F, 3)).  `joints` (22, 3): your own
         skeleton, only the skin is predicted.  With return_glb the Prediction's glb is the
-        rigged file (for a glTF-family input, that file's own scene)."""
+        rigged file (for a glTF-family input, that file's own scene; a VRM 1.0 with vrm);
+        output_format="fbx" puts an FBX of the merged mesh in .fbx instead."""
         request = pb.PredictRequest(request_id=request_id)
         if isinstance(mesh, (str, os.PathLike)):
             path = os.fspath(mesh)
@@ -123,6 +125,10 @@ class Client:
         o.return_glb, o.naming, o.glb_influences, o.skin_top_k, o.seed = (
             return_glb, _NAMING[naming], influences, top_k, seed)
         o.png_texture_fallback = png_textures
+        o.vrm = vrm
+        if output_format not in ("glb", "fbx"):
+            raise ValueError("output_format must be 'glb' or 'fbx'")
+        o.output_format = pb.OUTPUT_FORMAT_FBX if output_format == "fbx" else pb.OUTPUT_FORMAT_GLB
         return Prediction(self._call("Predict", request))
 
     # -- jobs -------------------------------------------------------------------------
