@@ -27,6 +27,8 @@ absl::Status validate_options(const v1::PredictOptions& options) {
     return invalid("options.glb_influences", absl::StrCat(options.glb_influences(), " is not 4 or 8"));
   if (!v1::JointNaming_IsValid(options.naming()))
     return invalid("options.naming", absl::StrCat("unknown value ", static_cast<int>(options.naming())));
+  if (!v1::OutputFormat_IsValid(options.output_format()))
+    return invalid("options.output_format", absl::StrCat("unknown value ", static_cast<int>(options.output_format())));
   return absl::OkStatus();
 }
 
@@ -116,7 +118,9 @@ absl::StatusOr<DecodedPredict> decode_predict_request(const v1::PredictRequest& 
       }
       copy_asset(*asset, *item.mutable_mesh());
       // The worker writes the rigged GLB as this file's own scene (worker_service.proto).
-      if (request.options().return_glb() && mesh::is_gltf_family(file.data())) *item.mutable_source_file() = file;
+      if (request.options().return_glb() && request.options().output_format() != v1::OUTPUT_FORMAT_FBX &&
+          mesh::is_gltf_family(file.data()))
+        *item.mutable_source_file() = file;
       decoded.warnings = asset->warnings;
       AR_RETURN_IF_ERROR(validate_mesh_arrays(item.mesh(), config, "mesh.file"));
       break;

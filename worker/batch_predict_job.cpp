@@ -1,9 +1,9 @@
 #include "worker/batch_predict_job.h"
 
 #include "core/io/zip_writer.h"
-#include "core/mesh/self_contained.h"
 #include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/import.h"
+#include "core/mesh/self_contained.h"
 #include "proto/convert/predict_layout.h"
 #include "worker/status_text.h"
 

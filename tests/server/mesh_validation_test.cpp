@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+#include <tuple>
+
 namespace autorig::server {
 namespace {
 
@@ -58,6 +61,10 @@ TEST(MeshValidationTest, RejectsBadArraysNamingTheField) {
   r.mutable_options()->set_skin_top_k(23);
   EXPECT_NE(message_of(r).find("skin_top_k"), std::string::npos);
 
+  r = tetrahedron();
+  r.mutable_options()->set_output_format(static_cast<v1::OutputFormat>(7));
+  EXPECT_NE(message_of(r).find("options.output_format"), std::string::npos);
+
   EXPECT_NE(message_of(v1::PredictRequest{}).find("neither file nor arrays"), std::string::npos);
 }
 
@@ -81,6 +88,50 @@ TEST(MeshValidationTest, DecodesAnObjFileAndRejectsGarbage) {
   request.mutable_mesh()->mutable_file()->set_format_hint("glb");
   auto bad = decode_predict_request(request, ServerConfig{});
   EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+// With return_glb, a glTF-family file travels on to the worker (its scene is the output);
+// other files, FBX output, or no GLB asked for: only the arrays.
+TEST(MeshValidationTest, AGltfFileTravelsToTheWorkerWhenItsSceneIsReturned) {
+  const std::string obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n";
+  // The same tetrahedron as a glTF with a data: buffer: 4 positions, 12 indices.
+  const float pos[12] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1};
+  const std::uint16_t idx[12] = {0, 1, 2, 0, 1, 3, 0, 2, 3, 1, 2, 3};
+  std::string bin(reinterpret_cast<const char*>(pos), sizeof pos);
+  bin.append(reinterpret_cast<const char*>(idx), sizeof idx);
+  static const char* kB64 = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string b64;
+  for (std::size_t i = 0; i < bin.size(); i += 3) {
+    const unsigned n = static_cast<unsigned char>(bin[i]) << 16 |
+                       (i + 1 < bin.size() ? static_cast<unsigned char>(bin[i + 1]) << 8 : 0) |
+                       (i + 2 < bin.size() ? static_cast<unsigned char>(bin[i + 2]) : 0);
+    b64 += kB64[n >> 18 & 63];
+    b64 += kB64[n >> 12 & 63];
+    b64 += i + 1 < bin.size() ? kB64[n >> 6 & 63] : '=';
+    b64 += i + 2 < bin.size() ? kB64[n & 63] : '=';
+  }
+  const std::string gltf =
+      R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":72,"uri":"data:application/octet-stream;base64,)" + b64 +
+      R"("}],"bufferViews":[{"buffer":0,"byteLength":48},{"buffer":0,"byteOffset":48,"byteLength":24}],)"
+      R"("accessors":[{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,1,1]},)"
+      R"({"bufferView":1,"componentType":5123,"count":12,"type":"SCALAR"}],)"
+      R"("meshes":[{"primitives":[{"attributes":{"POSITION":0},"indices":1}]}],"nodes":[{"mesh":0}],"scenes":[{"nodes":[0]}]})";
+  for (const auto& [data, glb, format, travels] :
+       {std::tuple{gltf, true, v1::OUTPUT_FORMAT_GLB, true}, std::tuple{gltf, false, v1::OUTPUT_FORMAT_GLB, false},
+        std::tuple{gltf, true, v1::OUTPUT_FORMAT_FBX, false}, std::tuple{obj, true, v1::OUTPUT_FORMAT_GLB, false}}) {
+    v1::PredictRequest request;
+    request.mutable_mesh()->mutable_file()->set_data(data);
+    request.mutable_mesh()->mutable_file()->set_format_hint(data == obj ? "obj" : "gltf");
+    request.mutable_options()->set_return_glb(glb);
+    request.mutable_options()->set_output_format(format);
+    auto decoded = decode_predict_request(request, ServerConfig{});
+    ASSERT_TRUE(decoded.ok()) << decoded.status();
+    EXPECT_EQ(decoded->item.mesh().vertices_size(), 12);
+    EXPECT_EQ(decoded->item.has_source_file(), travels) << "glb " << glb << " format " << format;
+    if (travels) {
+      EXPECT_EQ(decoded->item.source_file().data(), gltf);
+    }
+  }
 }
 
 }  // namespace
