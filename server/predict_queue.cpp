@@ -40,6 +40,13 @@ bool PredictQueue::ready(TimePoint now) const {
   return items_.size() >= max_batch_size_ || now - items_.front()->enqueued >= batch_delay_;
 }
 
+std::size_t PredictQueue::batch_bytes(const autorig::v1::PredictItem& item) {
+  // A returned scene GLB holds the file decoded (meshopt, morph targets): an original VALID
+  // avatar of 2.2 MB comes back as 21 MB.  Counting the file at kSceneGrowth times its size
+  // keeps a batch's CompletePredict (and so the answer) under the message limit.
+  return item.ByteSizeLong() + kSceneGrowth * item.source_file().data().size();
+}
+
 std::vector<PendingPtr> PredictQueue::take_batch(std::size_t max_bytes) {
   std::vector<PendingPtr> batch;
   std::size_t bytes = 0;
@@ -48,7 +55,7 @@ std::vector<PendingPtr> PredictQueue::take_batch(std::size_t max_bytes) {
       items_.pop_front();
       continue;
     }
-    const std::size_t item_bytes = items_.front()->item.ByteSizeLong();
+    const std::size_t item_bytes = batch_bytes(items_.front()->item);
     if (!batch.empty() && bytes + item_bytes > max_bytes) break;
     bytes += item_bytes;
     batch.push_back(std::move(items_.front()));

@@ -35,8 +35,12 @@ class PredictQueue {
   std::vector<PendingPtr> expire(TimePoint now);
   bool ready(TimePoint now) const;
   // Up to max_batch_size requests, oldest first (expire() first to drop stale ones), and
-  // after the first only while their items' encoded sizes add up to at most max_bytes.
+  // after the first only while their batch_bytes add up to at most max_bytes.
   std::vector<PendingPtr> take_batch(std::size_t max_bytes = SIZE_MAX);
+  // What an item weighs in a batch: its encoded size, a source_file counted kSceneGrowth
+  // times over (the scene GLB it comes back as is that much larger).
+  static constexpr std::size_t kSceneGrowth = 16;
+  static std::size_t batch_bytes(const autorig::v1::PredictItem& item);
   // When ready() or expire() next changes without a push: the oldest's batch time or
   // the earliest deadline; nullopt when empty.
   std::optional<TimePoint> next_event() const;

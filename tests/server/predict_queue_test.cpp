@@ -101,6 +101,20 @@ TEST_F(PredictQueueTest, ABatchStaysWithinTheMessageSizeButTakesAtLeastOne) {
   EXPECT_EQ(ids(queue.take_batch(100)), (std::vector<std::string>{"c"}));  // alone, even if larger
 }
 
+// A file whose scene comes back weighs what the answer will: two 3 MB originals do not share
+// a 64 MB batch, though their requests would fit.
+TEST_F(PredictQueueTest, AReturnedSceneCountsAtTheSizeOfTheAnswer) {
+  PredictQueue queue(16, 8, milliseconds(50));
+  for (const char* id : {"a", "b"}) {
+    auto p = make(id);
+    p->item.mutable_source_file()->set_data(std::string(3 << 20, 'x'));
+    EXPECT_GE(PredictQueue::batch_bytes(p->item), PredictQueue::kSceneGrowth * (3u << 20));
+    ASSERT_TRUE(queue.push(p).ok());
+  }
+  EXPECT_EQ(ids(queue.take_batch(64u << 20)), (std::vector<std::string>{"a"}));
+  EXPECT_EQ(ids(queue.take_batch(64u << 20)), (std::vector<std::string>{"b"}));
+}
+
 TEST_F(PredictQueueTest, CompleteAnswersOnce) {
   auto p = make("a");
   int replies = 0;
