@@ -26,14 +26,15 @@ int glb_influences_of(const v1::PredictOptions& o) {
   return o.glb_influences() == 0 ? 4 : static_cast<int>(o.glb_influences());
 }
 
-// The caller's own file with the rig added.  The server imported it within its limits and
-// sent its vertices; the same import here must give the same vertices, so the limits only
-// need to admit what the server already admitted.
-absl::StatusOr<mesh::RiggedScene> rigged_scene(const v1::PredictItem& item, const rig::StandardRig& rig) {
+// `file` (the caller's own, or the merged GLB) with the rig added.  The server imported the
+// caller's file within its limits and sent its vertices; the same import here must give the
+// same vertices, so the limits only need to admit what the server already admitted.
+absl::StatusOr<mesh::RiggedScene> rigged_scene(std::string_view file, const v1::PredictItem& item,
+                                               const rig::StandardRig& rig) {
   mesh::ImportLimits limits;
   limits.max_vertices = std::max<std::int64_t>(limits.max_vertices, item.mesh().vertices_size() / 3);
   limits.max_faces = std::max<std::int64_t>(limits.max_faces, item.mesh().faces_size() / 3);
-  limits.max_file_bytes = std::max<std::int64_t>(limits.max_file_bytes, static_cast<std::int64_t>(item.source_file().data().size()));
+  limits.max_file_bytes = std::max<std::int64_t>(limits.max_file_bytes, static_cast<std::int64_t>(file.size()));
   limits.max_bones = 65535;
   limits.max_decoded_bytes = std::int64_t{4} << 30;
   mesh::RiggedSceneOptions o;
@@ -41,7 +42,7 @@ absl::StatusOr<mesh::RiggedScene> rigged_scene(const v1::PredictItem& item, cons
   o.max_influences = glb_influences_of(item.options());
   o.png_texture_fallback = item.options().png_texture_fallback();
   o.vrm = item.options().vrm();
-  return mesh::export_rigged_gltf(item.source_file().data(), std::nullopt, item.request_id(), rig, o, limits);
+  return mesh::export_rigged_gltf(file, std::nullopt, item.request_id(), rig, o, limits);
 }
 
 }  // namespace
@@ -121,7 +122,7 @@ absl::StatusOr<v1::PredictResponse> build_response(const v1::PredictItem& item, 
   if (options.return_glb() && rig.skin.cols() != V)
     return absl::FailedPreconditionError("return_glb needs skin weights, and no skin model is serving");
   if (options.return_glb() && item.has_source_file() && !fbx) {
-    absl::StatusOr<mesh::RiggedScene> scene = rigged_scene(item, rig);
+    absl::StatusOr<mesh::RiggedScene> scene = rigged_scene(item.source_file().data(), item, rig);
     if (!scene.ok()) return scene.status();
     for (std::string& w : scene->warnings) response.add_warnings(std::move(w));
     response.set_glb(std::move(scene->glb));
@@ -140,9 +141,7 @@ absl::StatusOr<v1::PredictResponse> build_response(const v1::PredictItem& item, 
       if (!file.ok()) return file.status();
       response.set_fbx(std::move(*file));
     } else if (options.vrm()) {  // through the scene exporter, which writes the humanoid table
-      v1::PredictItem as_file = item;
-      as_file.mutable_source_file()->set_data(std::move(glb->glb));
-      absl::StatusOr<mesh::RiggedScene> scene = rigged_scene(as_file, rig);
+      absl::StatusOr<mesh::RiggedScene> scene = rigged_scene(glb->glb, item, rig);
       if (!scene.ok()) return scene.status();
       response.set_glb(std::move(scene->glb));
     } else {

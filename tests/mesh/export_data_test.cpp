@@ -6,6 +6,7 @@
 #include "core/mesh/import.h"
 #include "core/mesh/skin_influences.h"
 #include "core/rig/map_rig.h"
+#include "tests/mesh/export_checks.h"
 #include "tests/mesh/gltf_validator.h"
 
 #include <gtest/gtest.h>
@@ -16,6 +17,8 @@
 
 namespace autorig::mesh {
 namespace {
+
+using export_checks::top4;
 
 namespace fs = std::filesystem;
 
@@ -29,15 +32,6 @@ std::vector<fs::path> valid_avatars() {
   return files;
 }
 
-// Dense 22 × V weights that a 4-slot export of `skin` must give back.
-MatrixXf top4(const rig::StandardRig& r, const RiggedAsset& a) {
-  auto inf = top_influences(r.skin, 4, a.vertices, r.joints);
-  EXPECT_TRUE(inf.ok()) << inf.status();
-  MatrixXf dense = MatrixXf::Zero(rig::kNumJoints, a.vertex_count());
-  for (std::int64_t v = 0; v < a.vertex_count(); ++v)
-    for (int s = 0; s < 4; ++s) dense(inf->joint(v, s), v) += inf->weight(v, s);
-  return dense;
-}
 
 void round_trip(const fs::path& file, JointNaming naming) {
   SCOPED_TRACE(file.string());

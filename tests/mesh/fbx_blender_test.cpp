@@ -8,6 +8,7 @@
 #include "core/mesh/fbx_export.h"
 #include "core/mesh/glb_export.h"
 #include "core/mesh/skin_influences.h"
+#include "tests/mesh/export_checks.h"
 #include "tests/mesh/export_fixture.h"
 
 #include <gtest/gtest.h>
@@ -26,16 +27,8 @@ namespace autorig::mesh {
 namespace {
 
 namespace fs = std::filesystem;
+const auto run = export_checks::run_shell;
 
-std::pair<int, std::string> run(const std::string& cmd) {
-  std::string out;
-  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
-  if (p == nullptr) return {-1, "popen failed"};
-  std::array<char, 4096> buf;
-  while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
-  const int st = ::pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
 
 std::uint64_t u64(const std::string& b, std::size_t at) {
   std::uint64_t v = 0;

@@ -10,6 +10,7 @@
 #include "core/mesh/skin_influences.h"
 #include "core/rig/map_rig.h"
 #include "tests/mesh/gltf_test_builder.h"
+#include "tests/mesh/export_checks.h"
 #include "tests/mesh/gltf_validator.h"
 
 #include <gtest/gtest.h>
@@ -22,6 +23,8 @@
 
 namespace autorig::mesh {
 namespace {
+
+using export_checks::top4;
 
 using nlohmann::json;
 using testing::GltfBuilder;
@@ -40,14 +43,6 @@ rig::StandardRig test_rig(std::int64_t vertices) {
   return r;
 }
 
-MatrixXf top4(const rig::StandardRig& r, const RiggedAsset& a) {
-  auto inf = top_influences(r.skin, 4, a.vertices, r.joints);
-  EXPECT_TRUE(inf.ok()) << inf.status();
-  MatrixXf dense = MatrixXf::Zero(rig::kNumJoints, a.vertex_count());
-  for (std::int64_t v = 0; v < a.vertex_count(); ++v)
-    for (int s = 0; s < 4; ++s) dense(inf->joint(v, s), v) += inf->weight(v, s);
-  return dense;
-}
 
 json doc_of(const std::string& glb) {
   std::uint32_t len = 0;

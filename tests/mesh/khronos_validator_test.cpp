@@ -6,6 +6,7 @@
 #include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/import.h"
 #include "core/rig/map_rig.h"
+#include "tests/mesh/export_checks.h"
 #include "tests/mesh/export_fixture.h"
 
 #include <gtest/gtest.h>
@@ -25,17 +26,8 @@ namespace autorig::mesh {
 namespace {
 
 namespace fs = std::filesystem;
+const auto run = export_checks::run_shell;
 
-// Runs a shell command; returns (exit status, combined output).
-std::pair<int, std::string> run(const std::string& cmd) {
-  std::string out;
-  FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
-  if (p == nullptr) return {-1, "popen failed"};
-  std::array<char, 4096> buf;
-  while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
-  const int st = ::pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
 
 class KhronosValidator : public ::testing::Test {
  protected:

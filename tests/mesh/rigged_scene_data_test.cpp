@@ -12,6 +12,7 @@
 #include "core/mesh/import.h"
 #include "core/mesh/skin_influences.h"
 #include "core/rig/map_rig.h"
+#include "tests/mesh/export_checks.h"
 #include "tests/mesh/gltf_validator.h"
 
 #include <gtest/gtest.h>
@@ -23,6 +24,8 @@
 
 namespace autorig::mesh {
 namespace {
+
+using export_checks::top4;
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -62,14 +65,6 @@ void expect_same(const json& a, const json& b, const char* key) {
   EXPECT_EQ(a.value(key, json::array()), b.value(key, json::array())) << key << " differ";
 }
 
-MatrixXf top4(const rig::StandardRig& r, const RiggedAsset& a) {
-  auto inf = top_influences(r.skin, 4, a.vertices, r.joints);
-  EXPECT_TRUE(inf.ok()) << inf.status();
-  MatrixXf dense = MatrixXf::Zero(rig::kNumJoints, a.vertex_count());
-  for (std::int64_t v = 0; v < a.vertex_count(); ++v)
-    for (int s = 0; s < 4; ++s) dense(inf->joint(v, s), v) += inf->weight(v, s);
-  return dense;
-}
 
 TEST(RiggedSceneData, OriginalAvatarsKeepEverythingButTheRig) {
   const auto files = originals();
