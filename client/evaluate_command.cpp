@@ -78,6 +78,8 @@ nlohmann::json evaluate(const EvaluateOptions& o) {
   config.validation.repose_angle_deg = repose;
   config.validation.skin_max_influences = o.max_influences;
   config.validation.skin_min_weight = o.min_weight;
+  if (o.clouds < 1 || o.clouds > 64) throw std::invalid_argument("evaluate: --clouds wants 1..64");
+  config.validation.clouds = o.clouds;
 
   nn::ThreadPool pool(std::max(1, o.threads));
   auto data = train::load_dataset(config.data, &pool);
@@ -114,6 +116,7 @@ nlohmann::json evaluate(const EvaluateOptions& o) {
           {"models", use_template ? nlohmann::json("template") : nlohmann::json({o.skeleton_path, o.skin_path})},
           {"repose_deg", repose},
           {"mirror_average", o.mirror_average},
+          {"clouds", o.clouds},
           {"max_influences", o.max_influences},
           {"min_weight", o.min_weight},
           {"characters", static_cast<std::int64_t>(samples.size())},
@@ -135,6 +138,7 @@ int run_evaluate(const std::vector<std::string>& args) {
     else if (args[i] == "--character") files.push_back(value());
     else if (args[i] == "--template") o.use_template = true;
     else if (args[i] == "--mirror-average") o.mirror_average = true;
+    else if (args[i] == "--clouds") o.clouds = std::stoi(value());
     else if (args[i] == "--max-influences") o.max_influences = std::stoi(value());
     else if (args[i] == "--min-weight") o.min_weight = std::stod(value());
     else if (args[i] == "--json") json_out = true;
@@ -144,7 +148,7 @@ int run_evaluate(const std::vector<std::string>& args) {
     if (o.config_path.empty() != !o.use_template)
       throw std::invalid_argument("evaluate: --character takes --config only with --template (its training mean)");
     EvaluateFilesOptions f{files, o.skeleton_path, o.skin_path, o.repose_deg, 2025, o.threads,
-                           o.mirror_average, o.max_influences, o.min_weight, std::nullopt};
+                           o.mirror_average, o.clouds, o.max_influences, o.min_weight, std::nullopt};
     if (o.use_template) {
       nn::ThreadPool pool(std::max(1, o.threads));
       auto data = train::load_dataset(read_config(o.config_path).data, &pool);

@@ -3,7 +3,7 @@
 // re-posed, for trained checkpoints or for the template floor.
 //
 //   rigctl evaluate --config TRAIN.json --skeleton SKEL.ckpt [--skin SKIN.ckpt]
-//                   [--repose DEG] [--threads N] [--json]
+//                   [--repose DEG] [--mirror-average] [--clouds K] [--threads N] [--json]
 //   rigctl evaluate --config TRAIN.json --template [--repose DEG] [--json]
 //   rigctl evaluate --character FILE [--character FILE …] --skeleton CKPT --skin CKPT
 //                   [--repose DEG] [--json]                  (client/evaluate_files.h)
@@ -12,6 +12,8 @@
 // bound wholly to the joint of its nearest bone segment — what a network must beat.
 // --repose DEG: every validation character deformed by its own rig under a fixed-seed random
 // pose of up to DEG per joint, root upright (validation.repose_angle_deg).
+// --clouds K: each character sampled as K clouds, the joints averaged over them
+// (predict::RiggerOptions::clouds).
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -29,10 +31,11 @@ struct EvaluateOptions {
   bool mirror_average = false;  // test-time symmetry (core/predict/mirror_average.h)
   int max_influences = 0;       // skin pruning at the vertices (mesh::SkinTransferOptions)
   double min_weight = 0;
+  int clouds = 1;               // test-time resampling (core/predict/cloud_ensemble.h)
 };
 
 // {"config", "validation_characters": [names], "models", "repose_deg", "mirror_average",
-//  "max_influences", "min_weight", "characters", "metrics": {name: value}}.  Throws
+//  "clouds", "max_influences", "min_weight", "characters", "metrics": {name: value}}.  Throws
 // std::invalid_argument / std::runtime_error with the reason.
 nlohmann::json evaluate(const EvaluateOptions& options);
 

@@ -58,6 +58,7 @@ nlohmann::json evaluate_files(const EvaluateFilesOptions& o) {
   nn::ThreadPool pool(std::max(1, o.threads));
   predict::RiggerOptions rigger_options;
   rigger_options.mirror_average = o.mirror_average;
+  rigger_options.clouds = o.clouds;
   rigger_options.transfer.max_influences = o.max_influences;
   rigger_options.transfer.min_weight = o.min_weight;
   absl::StatusOr<std::unique_ptr<predict::Rigger>> rigger =

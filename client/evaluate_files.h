@@ -27,6 +27,7 @@ struct EvaluateFilesOptions {
   std::uint64_t pose_seed = 2025;        // the re-pose draw
   int threads = 1;
   bool mirror_average = false;           // test-time symmetry (RiggerOptions)
+  int clouds = 1;                        // test-time resampling (RiggerOptions)
   int max_influences = 0;                // skin pruning (mesh::SkinTransferOptions)
   double min_weight = 0;
   // The template floor instead of checkpoints: this mean skeleton (normalized cube) and

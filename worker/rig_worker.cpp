@@ -91,6 +91,7 @@ int main(int argc, char** argv) {
   const std::string rank_dir = (std::filesystem::path(options->cache_dir) / "scratch").string();
   predict::RiggerOptions rigger_options;  // the served recipe (core/predict/rigger.h)
   rigger_options.mirror_average = options->mirror_average;
+  rigger_options.clouds = options->clouds;
   RiggerCache riggers(&pool, rank_dir, static_cast<std::size_t>(options->model_cache), rigger_options);
   PredictRunner predict(comm, riggers);
   TrainRunnerOptions train_options;

@@ -21,7 +21,9 @@ std::string worker_usage() {
          "  --default-data D      data of jobs without a dataset (default <repo>/../shared/data/valid)\n"
          "  --model-cache N       model pairs kept loaded per rank (default 2)\n"
          "  --mirror-average on|off  test-time symmetry: the networks also see the mirrored\n"
-         "                        cloud, twice the network work (default off)\n"
+         "                        cloud, twice the network work (default on)\n"
+         "  --clouds K            test-time resampling: each mesh sampled as K clouds, the\n"
+         "                        joints averaged, K times the network work (default 4)\n"
          "  --pull-wait-ms MS     long-poll wait (default 20000)\n"
          "  --heartbeat-ms MS     heartbeat interval (default: the server's)\n"
          "  --max-message-bytes N gRPC message limit (default 268435456)\n"
@@ -74,7 +76,11 @@ absl::StatusOr<WorkerOptions> parse_worker_options(const std::vector<std::string
       if (v != "on" && v != "off") s = absl::InvalidArgumentError(absl::StrCat(a, ": '", v, "' is not on or off"));
       o.mirror_average = v == "on";
     }
-    else if (a == "--pull-wait-ms") s = number(&o.pull_wait_ms, 0);
+    else if (a == "--clouds") {
+      s = number(&o.clouds, 1);
+      if (s.ok() && o.clouds > kMaxClouds)
+        s = absl::InvalidArgumentError(absl::StrCat(a, ": at most ", kMaxClouds, " clouds"));
+    } else if (a == "--pull-wait-ms") s = number(&o.pull_wait_ms, 0);
     else if (a == "--heartbeat-ms") s = number(&o.heartbeat_ms, 0);
     else if (a == "--max-message-bytes") s = number(&o.max_message_bytes, 1024);
     else if (a == "--max-dataset-bytes") s = number(&o.max_dataset_bytes, 1);

@@ -1,6 +1,8 @@
 // rig-worker's command line (docs/worker.md).
 #pragma once
 
+#include "core/predict/rigger.h"
+
 #include <absl/status/statusor.h>
 
 #include <chrono>
@@ -9,6 +11,8 @@
 #include <vector>
 
 namespace autorig::worker {
+
+inline constexpr int kMaxClouds = 64;  // --clouds: a batch of B meshes is B·K clouds
 
 struct WorkerOptions {
   std::string server;            // --server host:port (required)
@@ -19,7 +23,8 @@ struct WorkerOptions {
   std::string cache_dir;         // --cache-dir: fetched artifacts, datasets, job dirs
   std::string default_data;      // --default-data: the data of jobs without a dataset
   int model_cache = 2;           // --model-cache: model pairs kept loaded per rank
-  bool mirror_average = false;   // --mirror-average on|off (predict::RiggerOptions)
+  bool mirror_average = predict::RiggerOptions{}.mirror_average;  // --mirror-average on|off
+  int clouds = predict::RiggerOptions{}.clouds;  // --clouds K, 1..kMaxClouds
   std::int64_t pull_wait_ms = 20'000;      // --pull-wait-ms (the server caps it at 30 s)
   std::int64_t heartbeat_ms = 0;           // --heartbeat-ms; 0 = the server's interval
   int max_message_bytes = 256 << 20;       // --max-message-bytes

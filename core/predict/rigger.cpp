@@ -4,11 +4,13 @@
 #include "core/mesh/sampler.h"
 #include "core/nn/checkpoint.h"
 #include "core/nn/rng.h"
+#include "core/predict/cloud_ensemble.h"
 #include "core/predict/mirror_average.h"
 
 #include <absl/strings/str_cat.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <stdexcept>
 
@@ -73,9 +75,18 @@ Rigger::Rigger(std::unique_ptr<models::SkeletonModel<float>> skeleton,
     : skeleton_(std::move(skeleton)), skin_(std::move(skin)), pool_(pool), options_(options) {
   if (skeleton_) skeleton_->params().set_pool(pool_);
   if (skin_) skin_->params().set_pool(pool_);
-  if (options_.mirror_average && skeleton_)
-    mirrored_skeleton_ = std::make_unique<MirrorAveragedSkeleton<float>>(*skeleton_);
-  if (options_.mirror_average && skin_) mirrored_skin_ = std::make_unique<MirrorAveragedSkin<float>>(*skin_);
+  if (options_.clouds < 1) throw std::invalid_argument("RiggerOptions::clouds must be at least 1");
+  run_skeleton_ = skeleton_.get();
+  run_skin_ = skin_.get();
+  if (options_.mirror_average && run_skeleton_)
+    run_skeleton_ = (mirrored_skeleton_ = std::make_unique<MirrorAveragedSkeleton<float>>(*run_skeleton_)).get();
+  if (options_.mirror_average && run_skin_)
+    run_skin_ = (mirrored_skin_ = std::make_unique<MirrorAveragedSkin<float>>(*run_skin_)).get();
+  if (options_.clouds > 1 && run_skeleton_)
+    run_skeleton_ =
+        (ensemble_skeleton_ = std::make_unique<CloudEnsembleSkeleton<float>>(*run_skeleton_, options_.clouds)).get();
+  if (options_.clouds > 1 && run_skin_)
+    run_skin_ = (ensemble_skin_ = std::make_unique<CloudEnsembleSkin<float>>(*run_skin_, options_.clouds)).get();
 }
 
 absl::StatusOr<std::unique_ptr<Rigger>> Rigger::from_checkpoints(
@@ -98,14 +109,15 @@ absl::StatusOr<std::unique_ptr<Rigger>> Rigger::from_checkpoints(
 
 absl::StatusOr<std::vector<RigResult>> Rigger::rig(std::span<const RigRequest> requests) {
   const auto B = static_cast<Index>(requests.size());
-  const Index N = options_.num_points, J = rig::kNumJoints;
+  // N points a cloud, K clouds a mesh: the networks see N·K columns a mesh.
+  const Index N = options_.num_points, K = options_.clouds, NK = N * K, J = rig::kNumJoints;
   std::vector<RigResult> results(requests.size());
   if (B == 0) return results;
 
   // Per request: the normalization, the normalized vertices and the sampled cloud.
   std::vector<mesh::Normalization> frames(requests.size());
   std::vector<mesh::Matrix3Xf> normalized(requests.size());
-  nn::Mat<float> points(3, B * N);  // 3 × (B·N)
+  nn::Mat<float> points(3, B * NK);  // 3 × (B·K·N)
   bool need_skeleton = false;
   for (std::size_t i = 0; i < requests.size(); ++i) {
     const RigRequest& r = requests[i];
@@ -125,25 +137,34 @@ absl::StatusOr<std::vector<RigResult>> Rigger::rig(std::span<const RigRequest> r
         return absl::InvalidArgumentError(absl::StrCat("request ", i, ": ", r.vertices->cols(),
                                                        " vertices and no faces; need at least ", N));
       nn::Rng rng(r.seed);
-      const mesh::SampledCloud cloud = mesh::sample_mixed(normalized[i], faces, nullptr, sampling, rng);
-      points.middleCols(static_cast<Index>(i) * N, N) = cloud.points;
+      for (Index k = 0; k < K; ++k)
+        points.middleCols(static_cast<Index>(i) * NK + k * N, N) =
+            mesh::sample_mixed(normalized[i], faces, nullptr, sampling, rng).points;
     } catch (const std::invalid_argument& e) {
       return absl::InvalidArgumentError(absl::StrCat("request ", i, ": ", e.what()));
     }
     results[i].timings.prepare_seconds = seconds_since(t0);
   }
 
-  // Joints 3 × (B·J), normalized: predicted, or the caller's.
+  // Joints 3 × (B·J), normalized: predicted, or the caller's; skin at the points J × (B·K·N).
+  // The networks run on G meshes at a time, so that a forward holds at most
+  // max_clouds_per_forward clouds (the mirror's doubled).
   const auto t_network = Clock::now();
   nn::Mat<float> joints(3, B * J);
-  models::SkeletonModel<float>* skeleton = mirrored_skeleton_ ? mirrored_skeleton_.get() : skeleton_.get();
-  models::SkinModel<float>* skin = mirrored_skin_ ? mirrored_skin_.get() : skin_.get();
-  if (need_skeleton) joints = skeleton->forward(points, B, nn::Mode::kInfer);
-  for (std::size_t i = 0; i < requests.size(); ++i)
-    if (requests[i].joints)
-      joints.middleCols(static_cast<Index>(i) * J, J) = frames[i].apply(*requests[i].joints);
-  const nn::Mat<float>* point_skin = nullptr;  // J × (B·N)
-  if (skin) point_skin = &skin->forward(points, joints, B, nn::Mode::kInfer);
+  nn::Mat<float> point_skin(run_skin_ ? J : 0, B * NK);
+  const Index clouds_per_mesh = K * (options_.mirror_average ? 2 : 1);
+  const Index G = std::max<Index>(1, options_.max_clouds_per_forward / clouds_per_mesh);
+  for (Index b0 = 0; b0 < B; b0 += G) {
+    const Index g = std::min(G, B - b0);
+    const nn::Mat<float> group = points.middleCols(b0 * NK, g * NK);
+    if (need_skeleton) joints.middleCols(b0 * J, g * J) = run_skeleton_->forward(group, g, nn::Mode::kInfer);
+    for (Index b = b0; b < b0 + g; ++b)
+      if (const auto& given = requests[static_cast<std::size_t>(b)].joints)
+        joints.middleCols(b * J, J) = frames[static_cast<std::size_t>(b)].apply(*given);
+    if (run_skin_)
+      point_skin.middleCols(b0 * NK, g * NK) =
+          run_skin_->forward(group, joints.middleCols(b0 * J, g * J), g, nn::Mode::kInfer);
+  }
   const double network_seconds = seconds_since(t_network);
 
   for (std::size_t i = 0; i < requests.size(); ++i) {
@@ -152,10 +173,10 @@ absl::StatusOr<std::vector<RigResult>> Rigger::rig(std::span<const RigRequest> r
     const auto b = static_cast<Index>(i);
     result.rig.joints = requests[i].joints ? *requests[i].joints
                                            : JointMatrix(frames[i].invert(joints.middleCols(b * J, J)));
-    if (point_skin == nullptr) continue;
+    if (!run_skin_) continue;
     const auto t0 = Clock::now();
-    const mesh::Matrix3Xf cloud = points.middleCols(b * N, N);
-    const mesh::MatrixXf cloud_skin = point_skin->middleCols(b * N, N);
+    const mesh::Matrix3Xf cloud = points.middleCols(b * NK, NK);
+    const mesh::MatrixXf cloud_skin = point_skin.middleCols(b * NK, NK);
     result.rig.skin = mesh::transfer_skin(cloud, cloud_skin, normalized[i], options_.transfer);
     result.timings.transfer_seconds = seconds_since(t0);
   }

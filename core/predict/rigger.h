@@ -2,7 +2,8 @@
 // trainer's validation.
 //
 // For each mesh: normalize to the competition's [−1, 1] cube (core/mesh/normalize.h),
-// sample `num_points` points with the mixed sampler (seeded per request), predict the
+// sample `num_points` points with the mixed sampler (seeded per request; `clouds` such
+// clouds with RiggerOptions::clouds), predict the
 // joints of the whole batch in one forward of the skeleton model (unless the caller gave
 // joints), predict skin at the sampled points with the skin model, transfer it to every
 // vertex (k-nearest inverse distance), and map joints back to the mesh's units.
@@ -54,9 +55,19 @@ struct RiggerOptions {
   // The served skin is pruned to glTF's 4 influences a vertex, none below 0.15 of the sum
   // (docs/model-card.md: a network's softmax leaves small weights on every joint).
   mesh::SkinTransferOptions transfer{.max_influences = 4, .min_weight = 0.15};
-  // Test-time symmetry: each network also sees the mirrored cloud and the two results are
-  // averaged (core/predict/mirror_average.h); twice the network work.
-  bool mirror_average = false;
+  // Test-time resampling and symmetry, served together: each mesh sampled as `clouds`
+  // independent clouds, each also mirrored, the joints averaged over all 2·K and the skin
+  // carried from every point (core/predict/cloud_ensemble.h, mirror_average.h); 2·K times
+  // the network work.  One cloud's joints are mostly the noise of which points it drew: on
+  // the 23 validation avatars at rest, j2j 0.0094 (one cloud) → 0.0064 (4 clouds, mirrored),
+  // under the template's 0.0079; re-posed 0.0225 → 0.0199; 37 → 239 ms of network at
+  // batch 1 (docs/model-card.md).
+  bool mirror_average = true;
+  int clouds = 4;
+  // Memory: the networks run on as many meshes at a time as fit this many clouds (at least
+  // one mesh).  A forward of 16 clouds of 1024 points peaks near 0.9 GB (the skin network;
+  // 3.4 GB at 64), and per cloud it is no slower than larger ones.
+  std::int64_t max_clouds_per_forward = 16;
 };
 
 class Rigger {
@@ -83,9 +94,13 @@ class Rigger {
  private:
   std::unique_ptr<models::SkeletonModel<float>> skeleton_;
   std::unique_ptr<models::SkinModel<float>> skin_;
-  // With options.mirror_average: wrappers of the two models above, else null.
-  std::unique_ptr<models::SkeletonModel<float>> mirrored_skeleton_;
-  std::unique_ptr<models::SkinModel<float>> mirrored_skin_;
+  // The test-time wrappers of the two models above (null when off): the mirror's around the
+  // model, the clouds' around that.
+  std::unique_ptr<models::SkeletonModel<float>> mirrored_skeleton_, ensemble_skeleton_;
+  std::unique_ptr<models::SkinModel<float>> mirrored_skin_, ensemble_skin_;
+  // The outermost of each (null without the model): what rig() runs.
+  models::SkeletonModel<float>* run_skeleton_ = nullptr;
+  models::SkinModel<float>* run_skin_ = nullptr;
   nn::ThreadPool* pool_;
   RiggerOptions options_;
 };

@@ -160,6 +160,25 @@ Sample make_sample(const Character& c, const SampleRequest& req, nn::Rng& rng) {
     }
     if (mirrored) mirror_rows(s.vertex_skin);
   }
+  // Test-time resampling (core/predict/cloud_ensemble.h): more clouds of the same body, drawn
+  // last so that every other draw is the one-cloud sample's.
+  if (req.clouds > 1) {
+    const nn::Index n = s.points.cols();
+    mesh::Matrix3Xf points(3, n * req.clouds);
+    mesh::MatrixXf skin(s.skin.rows(), n * req.clouds);
+    points.leftCols(n) = s.points;
+    skin.leftCols(n) = s.skin;
+    for (int k = 1; k < req.clouds; ++k) {
+      mesh::SampledCloud more = mesh::sample_mixed(*verts, c.faces, &c.skin, opt, rng);
+      if (mirrored) mirror_rows(more.skin);
+      points.middleCols(k * n, n) = more.points;
+      skin.middleCols(k * n, n) = more.skin;
+    }
+    s.points = std::move(points);
+    s.skin = std::move(skin);
+    if (req.mirror_tolerance >= 0)
+      s.mirror = mirror_partners(s.points, joints.col(rig::kRootJoint), normal, req.mirror_tolerance);
+  }
   return s;
 }
 

@@ -50,6 +50,9 @@ struct SampleRequest {
   double vertex_angle_deg = 30;
   int keep_vertices = -1;  // ≥ 0: keep this many vertices (0 = all) in Sample::vertices
   double repose_angle_deg = 0;  // validation re-posing (> 0), root upright, always applied
+  // > 1: points and skin hold this many independent clouds of `points` each, 3 × (K·N)
+  // (test-time resampling, core/predict/cloud_ensemble.h).
+  int clouds = 1;
 };
 
 // The seed of sample `slot` of `epoch` (a hash, so sharding cannot change a sample).

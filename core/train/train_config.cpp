@@ -109,6 +109,7 @@ void visit(ValidationConfig& c, Visitor&& v) {
   v("vertex_loss_seed", c.vertex_loss_seed);
   v("sample_seed", c.sample_seed);
   v("repose_angle_deg", c.repose_angle_deg);
+  v("clouds", c.clouds);
   v("skin_max_influences", c.skin_max_influences);
   v("skin_min_weight", c.skin_min_weight);
   v("best_metric", c.best_metric);
@@ -246,6 +247,7 @@ void validate_config(const TrainConfig& c) {
   require(v.vertex_loss_poses >= 1, "validation.vertex_loss_poses", "must be >= 1");
   non_negative(v.vertex_loss_angle_deg, "validation.vertex_loss_angle_deg");
   non_negative(v.repose_angle_deg, "validation.repose_angle_deg");
+  require(v.clouds >= 1 && v.clouds <= 64, "validation.clouds", "must be in [1, 64]");
   require(v.skin_max_influences >= 0, "validation.skin_max_influences", "must be >= 0");
   require(std::isfinite(v.skin_min_weight) && v.skin_min_weight >= 0 && v.skin_min_weight < 1,
           "validation.skin_min_weight", "must be in [0, 1)");

@@ -115,6 +115,9 @@ struct ValidationConfig {
   std::uint64_t vertex_loss_seed = 2025;
   std::uint64_t sample_seed = 7;  // the (fixed) point clouds of the validation characters
   double repose_angle_deg = 0.0;  // > 0: validation characters re-posed by their own rig
+  // > 1: each validation character sampled as this many clouds, for models that average
+  // over them (core/predict/cloud_ensemble.h; rigctl evaluate --clouds).
+  int clouds = 1;
   // The predicted skin pruned at the vertices (mesh::SkinTransferOptions; 0 = off).
   int skin_max_influences = 0;
   double skin_min_weight = 0.0;

@@ -1,9 +1,11 @@
 #include "core/train/validation.h"
 
 #include "core/mesh/skin_transfer.h"
+#include "core/predict/cloud_ensemble.h"
 #include "core/rig/metrics.h"
 
 #include <array>
+#include <memory>
 
 namespace autorig::train {
 namespace {
@@ -25,6 +27,7 @@ std::vector<Sample> make_validation_samples(const std::vector<Character>& charac
   req.area_squared = config.data.area_squared;
   req.keep_vertices = config.validation.max_vertices;
   req.repose_angle_deg = config.validation.repose_angle_deg;
+  req.clouds = config.validation.clouds;
   for (std::size_t i = 0; i < characters.size(); ++i) {
     nn::Rng rng(sample_seed(config.validation.sample_seed, -1, static_cast<std::int64_t>(i)));
     out.push_back(make_sample(characters[i], req, rng));
@@ -45,6 +48,15 @@ std::map<std::string, double> validate(const std::vector<Sample>& samples, const
   vopt.angle_deg = config.vertex_loss_angle_deg;
   vopt.seed = config.vertex_loss_seed;
 
+  // config.clouds > 1: the samples hold that many clouds each, averaged over by the models.
+  models::SkeletonModel<float>* skel = m.skeleton ? m.skeleton : m.eval_skeleton;
+  models::SkinModel<float>* skin = m.skin;
+  std::unique_ptr<models::SkeletonModel<float>> ensemble_skeleton;
+  std::unique_ptr<models::SkinModel<float>> ensemble_skin;
+  if (config.clouds > 1) {
+    if (skel) skel = (ensemble_skeleton = std::make_unique<predict::CloudEnsembleSkeleton<float>>(*skel, config.clouds)).get();
+    if (skin) skin = (ensemble_skin = std::make_unique<predict::CloudEnsembleSkin<float>>(*skin, config.clouds)).get();
+  }
   std::vector<const Sample*> mine;
   for (std::size_t i = static_cast<std::size_t>(comm.rank()); i < samples.size();
        i += static_cast<std::size_t>(comm.size()))
@@ -57,13 +69,12 @@ std::map<std::string, double> validate(const std::vector<Sample>& samples, const
     const nn::Index n = b.points.cols() / b.size;
     const nn::Index j = rig::kNumJoints;
     nn::Mat<float> pred_joints, pred_skin, pred_skin_on_pred;
-    models::SkeletonModel<float>* skel = m.skeleton ? m.skeleton : m.eval_skeleton;
     if (skel) pred_joints = skel->forward(b.points, b.size, nn::Mode::kInfer);
-    if (m.skin) {
+    if (skin) {
       const nn::Mat<float>& joints_in = mode == TrainMode::kEndToEnd ? pred_joints : b.joints;
-      pred_skin = m.skin->forward(b.points, joints_in, b.size, nn::Mode::kInfer);
+      pred_skin = skin->forward(b.points, joints_in, b.size, nn::Mode::kInfer);
       if (mode == TrainMode::kSkin && m.eval_skeleton)
-        pred_skin_on_pred = m.skin->forward(b.points, pred_joints, b.size, nn::Mode::kInfer);
+        pred_skin_on_pred = skin->forward(b.points, pred_joints, b.size, nn::Mode::kInfer);
     }
     for (nn::Index i = 0; i < b.size; ++i) {
       const Sample& s = *part[static_cast<std::size_t>(i)];

@@ -1,12 +1,13 @@
 // The pair rig-server serves by default (models/) against the template floor — the mean
 // training skeleton with every point bound to its nearest bone — on real validation
-// avatars, at rest and re-posed 30°: it beats the floor on every metric but one.  The one
-// is j2j at rest, where the avatars' shared template makes the mean skeleton hard to beat:
-// the served pair is held within 1.5× of it (issue 13's open goal, docs/model-card.md).
-// A model that regresses to the average body fails re-posed (data: about 10 s).
+// avatars, at rest and re-posed 30°: it beats the floor on every metric, j2j at rest too,
+// where the avatars' shared template makes the mean skeleton hard to beat (one cloud does
+// not: the served test-time resampling is what gets there, docs/model-card.md).  A model
+// that regresses to the average body fails re-posed (data: about 20 s).
 #include "client/evaluate_command.h"
 
 #include "core/models/model.h"
+#include "core/predict/rigger.h"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -43,15 +44,22 @@ TEST(ShippedModels, BeatTheTemplateFloorAtRestAndReposed) {
   const std::string config = write_config();
   for (const double repose : {0.0, 30.0}) {
     EvaluateOptions floor{config, "", "", true, repose, 2};
-    // Scored as served: predict::RiggerOptions' skin pruning, no mirror average.
-    EvaluateOptions shipped{config, served_checkpoint(models::kServedSkeletonModel),
-                            served_checkpoint(models::kServedSkinModel), false, repose, 2, false, 4, 0.15};
+    // Scored as served: predict::RiggerOptions' skin pruning, clouds and mirror average.
+    const predict::RiggerOptions served;
+    EvaluateOptions shipped{.config_path = config,
+                            .skeleton_path = served_checkpoint(models::kServedSkeletonModel),
+                            .skin_path = served_checkpoint(models::kServedSkinModel),
+                            .repose_deg = repose,
+                            .threads = 2,
+                            .mirror_average = served.mirror_average,
+                            .max_influences = served.transfer.max_influences,
+                            .min_weight = served.transfer.min_weight,
+                            .clouds = served.clouds};
     const nlohmann::json floor_result = evaluate(floor);
     ASSERT_GE(floor_result["characters"].get<int>(), 5);
     const nlohmann::json f = floor_result["metrics"], m = evaluate(shipped)["metrics"];
     for (const char* key : {"j2j", "skin_l1", "vertex_loss"}) {
-      const double bound = (repose == 0 && std::string(key) == "j2j" ? 1.5 : 1.0) * f[key].get<double>();
-      EXPECT_LT(m[key].get<double>(), bound)
+      EXPECT_LT(m[key].get<double>(), f[key].get<double>())
           << key << " re-posed " << repose << " deg: shipped " << m.dump() << " floor " << f.dump();
     }
   }

@@ -1,2 +1,3 @@
 autorig_test(predict_test unit predict/rigger_test.cpp)
 autorig_test(predict_mirror_average_test unit predict/mirror_average_test.cpp)
+autorig_test(predict_cloud_ensemble_test unit predict/cloud_ensemble_test.cpp)

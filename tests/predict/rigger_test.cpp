@@ -21,6 +21,10 @@ RiggerOptions small_cloud() {
   o.num_points = 256;
   o.vertex_samples = 128;
   o.transfer = {};
+  // One cloud, not mirrored: the path around the networks (CloudsAreAveragedPerMesh and
+  // mirror_average_test.cpp have the test-time averages).
+  o.clouds = 1;
+  o.mirror_average = false;
   return o;
 }
 
@@ -95,6 +99,30 @@ TEST_F(RiggerTest, ABatchGivesEachMeshWhatItGetsAlone) {
   ASSERT_TRUE(together.ok() && alone.ok());
   EXPECT_LT(((*together)[1].rig.joints - (*alone)[0].rig.joints).cwiseAbs().maxCoeff(), 1e-4);
   EXPECT_LT(((*together)[1].rig.skin - (*alone)[0].rig.skin).cwiseAbs().maxCoeff(), 1e-4);
+}
+
+// Several clouds a mesh (core/predict/cloud_ensemble.h): another answer than one cloud, the
+// mesh's clouds kept together in a batch (one mesh a forward here), and every vertex skinned.
+TEST_F(RiggerTest, CloudsAreAveragedPerMesh) {
+  RiggerOptions three = small_cloud();
+  three.clouds = 3;
+  three.max_clouds_per_forward = 3;
+  auto one_cloud = make_rigger();
+  Rigger rigger(models::make_skeleton_model<float>(testing::tiny_model("ptcnn-skeleton")),
+                models::make_skin_model<float>(testing::tiny_model("ptcnn-skin")), nullptr, three);
+  const RigRequest both[] = {request(*a_), request(*b_)};
+  const RigRequest only_b[] = {request(*b_)};
+  auto together = rigger.rig(both), alone = rigger.rig(only_b), single = one_cloud->rig(only_b);
+  ASSERT_TRUE(together.ok() && alone.ok() && single.ok()) << together.status();
+  EXPECT_LT(((*together)[1].rig.joints - (*alone)[0].rig.joints).cwiseAbs().maxCoeff(), 1e-4);
+  EXPECT_LT(((*together)[1].rig.skin - (*alone)[0].rig.skin).cwiseAbs().maxCoeff(), 1e-4);
+  EXPECT_GT(((*alone)[0].rig.joints - (*single)[0].rig.joints).cwiseAbs().maxCoeff(), 1e-6);
+  const auto& skin = (*alone)[0].rig.skin;
+  ASSERT_EQ(skin.cols(), b_->asset.vertices.cols());
+  EXPECT_LT((skin.colwise().sum().array() - 1).abs().maxCoeff(), 1e-5);
+  RiggerOptions none = small_cloud();
+  none.clouds = 0;
+  EXPECT_THROW(Rigger(nullptr, nullptr, nullptr, none), std::invalid_argument);
 }
 
 TEST_F(RiggerTest, SameSeedSameAnswerOtherSeedOtherSample) {

@@ -94,6 +94,28 @@ TEST(Sample, NormalizedDeterministicAndShaped) {
   for (nn::Index i = 0; i < a.skin.cols(); ++i) EXPECT_NEAR(a.skin.col(i).sum(), 1.0f, 1e-4f);
 }
 
+// Test-time resampling: K clouds of the same body, the first the one-cloud sample's, the
+// others other draws, and every other part of the sample unchanged.
+TEST(Sample, MoreCloudsOfTheSameBody) {
+  const Character c = tiny_character(11);
+  SampleRequest req;
+  req.points = 128;
+  req.vertex_samples = 64;
+  req.keep_vertices = 50;
+  req.repose_angle_deg = 30;
+  nn::Rng r1(5), r3(5);
+  const Sample one = make_sample(c, req, r1);
+  req.clouds = 3;
+  const Sample three = make_sample(c, req, r3);
+  ASSERT_EQ(three.points.cols(), 3 * 128);
+  ASSERT_EQ(three.skin.cols(), 3 * 128);
+  EXPECT_EQ(three.points.leftCols(128), one.points);
+  EXPECT_NE(three.points.middleCols(128, 128), one.points);
+  EXPECT_EQ(three.joints, one.joints) << "the same re-posed body";
+  EXPECT_EQ(three.vertices, one.vertices);
+  for (nn::Index i = 0; i < three.skin.cols(); ++i) EXPECT_NEAR(three.skin.col(i).sum(), 1.0f, 1e-4f);
+}
+
 TEST(Sample, MirrorSwapsLeftAndRight) {
   const Character c = tiny_character(12);
   AugmentConfig aug;

@@ -648,6 +648,14 @@ TEST(WorkerOptions, DefaultsFlagsAndErrors) {
   EXPECT_TRUE(parse_worker_options({"--help"}, "")->help);
 }
 
+TEST(WorkerOptions, CloudsDefaultToTheServedRecipeAndAreBounded) {
+  EXPECT_EQ(parse_worker_options({"--server", "h:1"}, "")->clouds, predict::RiggerOptions{}.clouds);
+  EXPECT_EQ(parse_worker_options({"--server", "h:1"}, "")->mirror_average, predict::RiggerOptions{}.mirror_average);
+  EXPECT_EQ(parse_worker_options({"--server", "h:1", "--clouds", "1"}, "")->clouds, 1);
+  EXPECT_FALSE(parse_worker_options({"--server", "h:1", "--clouds", "0"}, "").ok());
+  EXPECT_FALSE(parse_worker_options({"--server", "h:1", "--clouds", std::to_string(kMaxClouds + 1)}, "").ok());
+}
+
 TEST(WorkerOptions, ThreadsPerRankKeepRanksTimesThreadsWithinCores) {
   EXPECT_EQ(threads_per_rank(0, 2, 2), 1);
   EXPECT_EQ(threads_per_rank(0, 2, 1), 2);
