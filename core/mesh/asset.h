@@ -77,6 +77,9 @@ struct ImportLimits {
   // Bytes an importer may allocate for data the file only describes (decompressed buffers:
   // EXT_meshopt_compression, Draco, zip members), so a small file cannot claim gigabytes.
   std::int64_t max_decoded_bytes = 1ll << 30;
+  // glTF node hierarchies: real characters have hundreds of nodes, a few dozen deep.
+  std::int64_t max_nodes = 100'000;
+  std::int64_t max_node_depth = 1'000;
 };
 
 }  // namespace autorig::mesh

@@ -172,7 +172,7 @@ struct Importer {
 absl::StatusOr<RiggedAsset> import_gltf_document(const GltfDocument& doc, const std::string& source,
                                                  const ImportLimits& limits) {
   const tinygltf::Model& m = doc.model;
-  auto scene = build_gltf_scene(m, source);
+  auto scene = build_gltf_scene(m, source, limits);
   if (!scene.ok()) return scene.status();
   auto bones = collect_bones(m, *scene, limits, source);
   if (!bones.ok()) return bones.status();

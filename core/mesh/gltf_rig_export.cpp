@@ -263,7 +263,7 @@ absl::StatusOr<RiggedScene> run(std::string_view input, const std::optional<std:
   if (rig.skin.rows() != kNumJoints || rig.skin.cols() != asset->vertex_count())
     return invalid(source, str_cat("the skin is ", rig.skin.rows(), " x ", rig.skin.cols(), "; the file's ",
                                    asset->vertex_count(), " vertices want 22 x ", asset->vertex_count()));
-  auto scene = build_gltf_scene(doc->model, source);
+  auto scene = build_gltf_scene(doc->model, source, limits);
   if (!scene.ok()) return scene.status();
 
   gltf::GlbWriter w;

@@ -42,7 +42,11 @@ absl::StatusOr<Eigen::Matrix4d> local_transform(const tinygltf::Node& n, int ind
 
 }  // namespace
 
-absl::StatusOr<GltfScene> build_gltf_scene(const tinygltf::Model& m, std::string_view what) {
+absl::StatusOr<GltfScene> build_gltf_scene(const tinygltf::Model& m, std::string_view what,
+                                           const ImportLimits& limits) {
+  if (static_cast<std::int64_t>(m.nodes.size()) > limits.max_nodes)
+    return absl::InvalidArgumentError(
+        str_cat(what, ": ", m.nodes.size(), " nodes, more than the limit of ", limits.max_nodes));
   const int n = static_cast<int>(m.nodes.size());
   GltfScene s;
   s.parent.assign(static_cast<std::size_t>(n), -1);
@@ -63,26 +67,29 @@ absl::StatusOr<GltfScene> build_gltf_scene(const tinygltf::Model& m, std::string
     local[static_cast<std::size_t>(i)] = *t;
   }
 
-  // Iterative depth-first walk from every root (no recursion: chains can be long).
-  std::vector<char> seen(static_cast<std::size_t>(n), 0);
-  auto walk = [&](int root, std::vector<int>* order) {
-    std::vector<int> stack = {root};
+  // Iterative depth-first walk from every root (no recursion: chains can be long), which
+  // computes every world transform once.
+  std::vector<int> depth(static_cast<std::size_t>(n), -1);  // −1: not reached
+  std::vector<int> stack;
+  for (int root = 0; root < n; ++root) {
+    if (s.parent[static_cast<std::size_t>(root)] >= 0) continue;
+    stack.assign(1, root);
     while (!stack.empty()) {
       const int i = stack.back();
       stack.pop_back();
-      seen[static_cast<std::size_t>(i)] = 1;
       const int p = s.parent[static_cast<std::size_t>(i)];
+      depth[static_cast<std::size_t>(i)] = p >= 0 ? depth[static_cast<std::size_t>(p)] + 1 : 0;
+      if (depth[static_cast<std::size_t>(i)] > limits.max_node_depth)
+        return bad(what, i, str_cat("lies deeper than the limit of ", limits.max_node_depth, " levels"));
       s.world[static_cast<std::size_t>(i)] =
           (p >= 0 ? s.world[static_cast<std::size_t>(p)] : Eigen::Matrix4d::Identity()) * local[static_cast<std::size_t>(i)];
-      if (order) order->push_back(i);
+      s.all_order.push_back(i);
       const auto& ch = m.nodes[static_cast<std::size_t>(i)].children;
       for (auto it = ch.rbegin(); it != ch.rend(); ++it) stack.push_back(*it);  // keep file order
     }
-  };
+  }
   for (int i = 0; i < n; ++i)
-    if (s.parent[static_cast<std::size_t>(i)] < 0) walk(i, &s.all_order);
-  for (int i = 0; i < n; ++i)
-    if (!seen[static_cast<std::size_t>(i)]) return bad(what, i, "is part of a cycle in the node hierarchy");
+    if (depth[static_cast<std::size_t>(i)] < 0) return bad(what, i, "is part of a cycle in the node hierarchy");
 
   std::vector<int> roots;
   int scene = m.defaultScene;
@@ -96,16 +103,20 @@ absl::StatusOr<GltfScene> build_gltf_scene(const tinygltf::Model& m, std::string
     for (int i = 0; i < n; ++i)
       if (s.parent[static_cast<std::size_t>(i)] < 0) roots.push_back(i);
   }
+  // The scene's order: each listed subtree depth first, a node already taken (listed twice,
+  // or under a node listed before) skipped with its subtree, which it took along.
   std::vector<char> in_order(static_cast<std::size_t>(n), 0);
   for (int r : roots) {
-    if (in_order[static_cast<std::size_t>(r)]) continue;  // a scene listing a node twice (or a descendant)
-    std::vector<int> sub;
-    walk(r, &sub);
-    for (int i : sub)
-      if (!in_order[static_cast<std::size_t>(i)]) {
-        in_order[static_cast<std::size_t>(i)] = 1;
-        s.order.push_back(i);
-      }
+    stack.assign(1, r);
+    while (!stack.empty()) {
+      const int i = stack.back();
+      stack.pop_back();
+      if (in_order[static_cast<std::size_t>(i)]) continue;
+      in_order[static_cast<std::size_t>(i)] = 1;
+      s.order.push_back(i);
+      const auto& ch = m.nodes[static_cast<std::size_t>(i)].children;
+      for (auto it = ch.rbegin(); it != ch.rend(); ++it) stack.push_back(*it);
+    }
   }
   return s;
 }

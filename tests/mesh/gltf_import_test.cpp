@@ -365,6 +365,44 @@ TEST(GltfImportErrors, NodeCycleAndTwoParents) {
   expect_error(import_glb(c), "is its own child");
 }
 
+// The skinned quad under a chain of `links` identity nodes (Hips' parent the first link,
+// each link's parent the next), the scene listing the quad's joint, then every link from
+// leaf to root, then the mesh: a walk per listed root would cost links² matrix products.
+GltfBuilder quad_under_chain(int links) {
+  GltfBuilder g = skinned_quad();
+  const int first = static_cast<int>(g.j["nodes"].size());
+  nlohmann::json roots = {0};
+  for (int k = 0; k < links; ++k) {
+    g.node({{"children", {k == 0 ? 0 : first + k - 1}}});
+    roots.push_back(first + k);
+  }
+  roots.push_back(2);
+  g.j["scenes"][0]["nodes"] = roots;
+  return g;
+}
+
+TEST(GltfImport, AChainListedLeafToRootIsWalkedOnce) {
+  ImportLimits limits;
+  limits.max_nodes = limits.max_node_depth = 200'000;
+  auto a = import_glb(quad_under_chain(100'000), limits);  // quadratic: ~5·10⁹ products, minutes
+  ASSERT_TRUE(a.ok()) << a.status();
+  auto plain = import_glb(skinned_quad());
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(a->vertices, plain->vertices);
+  ASSERT_EQ(a->bones.size(), 2u);
+  EXPECT_EQ(a->bones[1].bind_world, plain->bones[1].bind_world);
+}
+
+TEST(GltfImportErrors, TooManyNodesOrTooDeep) {
+  const ImportLimits limits;
+  expect_error(import_glb(quad_under_chain(static_cast<int>(limits.max_node_depth) + 1)),
+               "lies deeper than the limit of 1000 levels");
+  EXPECT_TRUE(import_glb(quad_under_chain(static_cast<int>(limits.max_node_depth) - 1)).ok());
+  GltfBuilder wide = skinned_quad();
+  for (std::int64_t k = 0; k < limits.max_nodes; ++k) wide.node(nlohmann::json::object());
+  expect_error(import_glb(wide), "nodes, more than the limit of 100000");
+}
+
 TEST(GltfImportErrors, BadNodeTransform) {
   GltfBuilder g = skinned_quad();
   g.j["nodes"][0]["rotation"] = {0, 0, 0, 0};
