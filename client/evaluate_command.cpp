@@ -4,6 +4,7 @@
 #include "client/flag_value.h"
 #include "client/template_rig.h"
 
+#include "core/io/bounded_json.h"
 #include "core/models/model.h"
 #include "core/nn/checkpoint.h"
 #include "core/nn/thread_pool.h"
@@ -41,11 +42,12 @@ rig::JointMatrix mean_training_skeleton(const train::Dataset& data) {
 }
 
 train::TrainConfig read_config(const std::string& path) {
-  std::ifstream in(path);
+  std::ifstream in(path, std::ios::binary);
   if (!in) throw std::invalid_argument("evaluate: cannot read " + path);
-  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
-  if (j.is_discarded()) throw std::invalid_argument("evaluate: " + path + " is not JSON");
-  auto config = train::parse_train_config(j);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto j = io::parse_bounded_json(text, path);
+  if (!j.ok()) throw std::invalid_argument("evaluate: " + std::string(j.status().message()));
+  auto config = train::parse_train_config(*j);
   if (!config.ok()) throw std::invalid_argument("evaluate: " + std::string(config.status().message()));
   return *std::move(config);
 }

@@ -5,6 +5,7 @@
 #include "client/job_watch.h"
 #include "client/service_client.h"
 #include "client/synth_command.h"
+#include "core/io/bounded_json.h"
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -122,12 +123,9 @@ int run_train(const std::vector<std::string>& raw) {
       spec.set_checkpoint_every_steps(static_cast<std::uint32_t>(parse_uint_option(a, value(), 1'000'000'000)));
     else if (a == "--config") {
       const std::string path = value();
-      nlohmann::json j;
-      try {
-        j = nlohmann::json::parse(read_file_bytes(path));
-      } catch (const nlohmann::json::exception& e) {
-        throw CommandError(exit_code::kInvalidInput, path + ": not JSON: " + e.what());
-      }
+      absl::StatusOr<nlohmann::json> parsed = io::parse_bounded_json(read_file_bytes(path), path);
+      if (!parsed.ok()) throw CommandError(exit_code::kInvalidInput, std::string(parsed.status().message()));
+      const nlohmann::json& j = *parsed;
       if (!j.is_object()) throw CommandError(exit_code::kInvalidInput, path + ": the trainer config is a JSON object");
       spec.set_config_json(j.dump());
     } else if (a == "--idempotency-key") key = value();

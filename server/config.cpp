@@ -1,5 +1,7 @@
 #include "server/config.h"
 
+#include "core/io/bounded_json.h"
+
 #include <nlohmann/json.hpp>
 
 #include <absl/strings/numbers.h>
@@ -84,9 +86,10 @@ absl::Status set_config_value(ServerConfig& config, std::string_view key, std::s
 }
 
 absl::Status apply_config_json(ServerConfig& config, std::string_view json_text) {
-  const nlohmann::json json = nlohmann::json::parse(json_text, nullptr, /*allow_exceptions=*/false);
-  if (json.is_discarded() || !json.is_object())
-    return absl::InvalidArgumentError("config file: not a JSON object");
+  const absl::StatusOr<nlohmann::json> parsed = io::parse_bounded_json(json_text, "config file");
+  if (!parsed.ok()) return parsed.status();
+  const nlohmann::json& json = *parsed;
+  if (!json.is_object()) return absl::InvalidArgumentError("config file: not a JSON object");
   for (const auto& [key, value] : json.items()) {
     const Field* f = find_field(key);
     if (f == nullptr) return unknown_key(key);

@@ -1,5 +1,6 @@
 #include "server/job_spec.h"
 
+#include "core/io/bounded_json.h"
 #include "core/models/model.h"
 #include "core/train/trainer.h"
 #include "server/status_macros.h"
@@ -42,9 +43,10 @@ absl::StatusOr<v1::JobSpec> validate_submit(const v1::SubmitJobRequest& request,
                                                        "' (known: ", absl::StrJoin(names, ", "), ")"));
       if (!train.dataset_id().empty()) AR_RETURN_IF_ERROR(check_dataset(train.dataset_id(), "spec.train.dataset_id", store));
       if (!train.config_json().empty()) {
-        nlohmann::json config = nlohmann::json::parse(train.config_json(), nullptr, false);
-        if (config.is_discarded() || !config.is_object())
-          return absl::InvalidArgumentError("spec.train.config_json: not a JSON object");
+        absl::StatusOr<nlohmann::json> parsed_json = io::parse_bounded_json(train.config_json(), "spec.train.config_json");
+        if (!parsed_json.ok()) return parsed_json.status();
+        nlohmann::json& config = *parsed_json;
+        if (!config.is_object()) return absl::InvalidArgumentError("spec.train.config_json: not a JSON object");
         if (config.contains("data") && !config["data"].is_object())
           return absl::InvalidArgumentError("spec.train.config_json: data: expected an object");
         // The worker always sets data.paths to the job's dataset (worker/train_job.cpp), so

@@ -7,6 +7,7 @@
 // TensorBoard events) and logs.  SIGINT/SIGTERM: rank 0 stops after the current step, writes
 // DIR/last.ckpt and exits 0; `--resume DIR/last.ckpt` continues exactly (docs/training.md).
 // Threads per rank default to cores / ranks on the node (ranks × threads ≤ cores).
+#include "core/io/bounded_json.h"
 #include "core/nn/thread_pool.h"
 #include "core/train/trainer.h"
 #include "worker/mpi_communicator.h"
@@ -132,15 +133,16 @@ int main(int argc, char** argv) {
     if (comm.rank() == 0) std::cerr << args.status().message() << "\n" << kUsage;
     return 64;
   }
-  std::ifstream in(args->config);
-  nlohmann::json j;
-  try {
-    if (!in) throw std::runtime_error("cannot read " + args->config);
-    j = nlohmann::json::parse(in);
-  } catch (const std::exception& e) {
-    if (comm.rank() == 0) spdlog::error("event=config_error file={} error=\"{}\"", args->config, e.what());
+  std::ifstream in(args->config, std::ios::binary);
+  absl::StatusOr<nlohmann::json> parsed =
+      in ? io::parse_bounded_json(std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()),
+                                  args->config)
+         : absl::InvalidArgumentError("cannot read " + args->config);
+  if (!parsed.ok()) {
+    if (comm.rank() == 0) spdlog::error("event=config_error file={} error=\"{}\"", args->config, std::string(parsed.status().message()));
     return 65;
   }
+  nlohmann::json& j = *parsed;
   for (const auto& [key, value] : args->overrides) {
     if (auto s = apply_override(j, key, value); !s.ok()) {
       if (comm.rank() == 0) std::cerr << s.message() << "\n" << kUsage;

@@ -1,5 +1,6 @@
 #include "worker/train_job.h"
 
+#include "core/io/bounded_json.h"
 #include "core/mesh/zip_reader.h"
 #include "core/models/model.h"
 #include "core/train/trainer.h"
@@ -26,8 +27,9 @@ absl::StatusOr<json> train_config_json(const v1::TrainJobSpec& spec, const std::
   if (spec.checkpoint_every_steps() > 0) j["checkpoint_every_steps"] = spec.checkpoint_every_steps();
   bool explicit_mode = false;
   if (!spec.config_json().empty()) {
-    json overrides = json::parse(spec.config_json(), nullptr, /*allow_exceptions=*/false);
-    if (overrides.is_discarded()) return absl::InvalidArgumentError("config_json is not valid JSON");
+    absl::StatusOr<json> parsed = io::parse_bounded_json(spec.config_json(), "config_json");
+    if (!parsed.ok()) return parsed.status();
+    const json& overrides = *parsed;
     if (!overrides.is_object()) return absl::InvalidArgumentError("config_json must be a JSON object");
     explicit_mode = overrides.contains("mode");
     j.merge_patch(overrides);

@@ -71,25 +71,5 @@ absl::StatusOr<GltfContainer> split_gltf_container(std::string_view bytes, std::
   return c;
 }
 
-absl::Status check_json_depth(std::string_view json, int max_depth, std::string_view what) {
-  int depth = 0;
-  bool in_string = false;
-  for (std::size_t i = 0; i < json.size(); ++i) {
-    const char ch = json[i];
-    if (in_string) {
-      if (ch == '\\') ++i;
-      else if (ch == '"') in_string = false;
-      continue;
-    }
-    if (ch == '"') in_string = true;
-    else if (ch == '{' || ch == '[') {
-      if (++depth > max_depth)
-        return bad(what, str_cat("JSON nests deeper than ", max_depth, " levels at byte ", i));
-    } else if (ch == '}' || ch == ']') {
-      --depth;
-    }
-  }
-  return absl::OkStatus();
-}
 
 }  // namespace autorig::mesh

@@ -17,9 +17,4 @@ struct GltfContainer {
 // `what` names the input in messages.
 absl::StatusOr<GltfContainer> split_gltf_container(std::string_view bytes, std::string_view what);
 
-// InvalidArgument if arrays/objects nest deeper than `max_depth` (outside strings):
-// JSON libraries recurse on nesting when converting and printing, so a hostile file could
-// otherwise exhaust the stack.
-absl::Status check_json_depth(std::string_view json, int max_depth, std::string_view what);
-
 }  // namespace autorig::mesh

@@ -1,5 +1,6 @@
 #include "core/mesh/gltf_document.h"
 
+#include "core/io/bounded_json.h"
 #include "core/mesh/gltf_container.h"
 #include "core/mesh/gltf_meshopt.h"
 #include "core/mesh/gltf_paths.h"
@@ -236,7 +237,7 @@ absl::StatusOr<GltfDocument> load(std::string_view bytes, const std::optional<st
     return bad(what, str_cat(bytes.size(), " bytes exceed the file size limit of ", limits.max_file_bytes));
   auto container = split_gltf_container(bytes, what);
   if (!container.ok()) return container.status();
-  if (auto st = check_json_depth(container->json, kMaxJsonDepth, what); !st.ok()) return st;
+  if (auto st = io::check_json_depth(container->json, kMaxJsonDepth, what); !st.ok()) return st;
 
   GltfDocument doc;
   doc.binary = container->binary;

@@ -1,5 +1,7 @@
 #include "core/nn/checkpoint.h"
 
+#include "core/io/bounded_json.h"
+
 #include <absl/strings/str_cat.h>
 #include <absl/strings/string_view.h>
 #include <fcntl.h>
@@ -493,6 +495,8 @@ absl::StatusOr<CheckpointData> load_checkpoint(const std::string& path) {
   HeaderReader hr(path);
   CheckpointData d;
   try {
+    if (absl::Status st = io::check_json_depth(header, io::JsonLimits{}.max_depth, "header"); !st.ok())
+      return data_loss(path, std::string(st.message()));
     const json h = json::parse(header, nullptr, /*allow_exceptions=*/false);
     if (h.is_discarded() || !h.is_object()) return data_loss(path, "header is not a JSON object");
 

@@ -71,6 +71,12 @@ TEST_F(JobSpecTest, RejectsWithTheFieldNamed) {
   r.mutable_spec()->mutable_train()->set_dataset_id("art-missing");
   EXPECT_NE(check(r).message().find("spec.train.dataset_id"), std::string::npos);
   EXPECT_NE(check(train("[1, 2]")).message().find("config_json"), std::string::npos);
+  // 100,000 nested lists under an unknown key: refused before anything recurses on them.
+  const absl::Status deep =
+      check(train(R"({"extras": )" + std::string(100'000, '[') + std::string(100'000, ']') + "}"));
+  EXPECT_EQ(deep.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(deep.message().find("spec.train.config_json: JSON nests deeper than 32 levels"), std::string::npos)
+      << deep.message();
   const absl::Status unknown = check(train(R"({"epochz": 3})"));
   EXPECT_EQ(unknown.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(unknown.message().find("epochz"), std::string::npos) << unknown.message();
