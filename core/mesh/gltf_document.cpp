@@ -7,6 +7,7 @@
 
 #include "core/mesh/str_cat.h"
 
+#include <algorithm>
 #include <charconv>
 #include <filesystem>
 #include <fstream>
@@ -124,6 +125,41 @@ bool is_meshopt_fallback(const json& buffer) {
   return f != m->end() && f->is_boolean() && f->get<bool>();
 }
 
+// meshoptimizer's codecs cannot expand more than 64:1 (an all-zero vertex stream: 2 header
+// bits per 16 bytes; real avatars reach 61:1); 4× that leaves room for its later versions.
+constexpr std::uint64_t kMaxMeshoptExpansion = 256;
+constexpr std::uint64_t kMeshoptSlackBytes = 4096;  // per view: the codecs' headers and tails
+
+// The bytes a meshopt fallback buffer really needs: the end of the last compressed view that
+// decodes into it, each view's decoded size bounded by its compressed bytes.  So a file
+// cannot make us zero-fill more than ~256 times what it holds.
+absl::StatusOr<std::uint64_t> meshopt_fallback_extent(const json& doc, std::size_t buffer, std::string_view what) {
+  std::uint64_t end = 0;
+  const auto views = doc.find("bufferViews");
+  if (views == doc.end() || !views->is_array()) return end;
+  for (std::size_t v = 0; v < views->size(); ++v) {
+    const json& view = (*views)[v];
+    if (!view.is_object() || as_uint(view, "buffer") != buffer) continue;
+    const auto length = as_uint(view, "byteLength");
+    const auto offset = view.contains("byteOffset") ? as_uint(view, "byteOffset") : std::optional<std::uint64_t>(0);
+    const auto ext = view.find("extensions");
+    const json* m = ext != view.end() && ext->is_object() && ext->contains("EXT_meshopt_compression")
+                        ? &(*ext)["EXT_meshopt_compression"]
+                        : nullptr;
+    const auto compressed = m && m->is_object() ? as_uint(*m, "byteLength") : std::nullopt;
+    if (!length || !offset || !compressed)
+      return bad(what, str_cat("bufferView ", v, " uses the meshopt fallback buffer ", buffer,
+                               " without an EXT_meshopt_compression byteLength"));
+    if (*compressed > (UINT64_MAX - kMeshoptSlackBytes) / kMaxMeshoptExpansion ||
+        *length > *compressed * kMaxMeshoptExpansion + kMeshoptSlackBytes)
+      return bad(what, str_cat("bufferView ", v, " would decode ", *length, " bytes from ", *compressed,
+                               " compressed ones, more than meshopt can (", kMaxMeshoptExpansion, ":1)"));
+    if (*offset > UINT64_MAX - *length) return bad(what, str_cat("bufferView ", v, " byteOffset overflows"));
+    end = std::max(end, *offset + *length);
+  }
+  return end;
+}
+
 // Resolves every buffer's bytes and rewrites its uri to a pseudo name (in `patched`).
 absl::Status prepare_buffers(const json& doc, json& patched, const GltfContainer& c, const std::optional<std::string>& base_dir,
                              std::string_view what, const ImportLimits& limits, FsContext& fs,
@@ -155,6 +191,11 @@ absl::Status prepare_buffers(const json& doc, json& patched, const GltfContainer
                                       c.bin.empty() ? " (no BIN chunk)" : " (truncated)"));
       fs.buffers[i].assign(c.bin.begin(), c.bin.begin() + static_cast<std::ptrdiff_t>(*len));
     } else if (is_meshopt_fallback(b)) {
+      auto extent = meshopt_fallback_extent(doc, i, what);
+      if (!extent.ok()) return extent.status();
+      if (*len > *extent + kMeshoptSlackBytes)
+        return bad(what, str_cat("meshopt fallback buffer ", i, " declares ", *len,
+                                 " bytes; the compressed views decoding into it cover ", *extent));
       if (static_cast<std::int64_t>(std::min<std::uint64_t>(*len, INT64_MAX)) > decode_budget)
         return bad(what, str_cat("EXT_meshopt_compression buffers declare more than the limit of ",
                                       limits.max_decoded_bytes, " decoded bytes"));

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 #include <meshoptimizer.h>
+#include <sys/resource.h>
 
 #include <cmath>
 #include <filesystem>
@@ -196,6 +197,29 @@ TEST(GltfImport, MeshoptBadStrideRejectedBeforeDecoding) {
   GltfBuilder g = meshopt_quad(false);
   g.j["bufferViews"][g.j["bufferViews"].size() - 2]["extensions"]["EXT_meshopt_compression"]["byteStride"] = 6;
   expect_error(import_glb(g), "byteStride");
+}
+
+// Peak resident memory of this process so far (ctest runs each test in its own process).
+std::int64_t peak_rss_bytes() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<std::int64_t>(u.ru_maxrss) * 1024;
+}
+
+// A few hundred bytes that claim 512 MiB of decoded data, within max_decoded_bytes: refused
+// before anything is zero-filled (it was: rig-server's peak RSS went from 37 to 552 MB).
+TEST(GltfImportErrors, MeshoptClaimsAreBoundedByTheCompressedBytes) {
+  GltfBuilder buffer_claim = meshopt_quad(false);
+  buffer_claim.j["buffers"][1]["byteLength"] = 512 << 20;
+  expect_error(import_glb(buffer_claim), "meshopt fallback buffer 1 declares 536870912 bytes; the compressed views "
+                                         "decoding into it cover 60");
+  GltfBuilder view_claim = meshopt_quad(false);
+  const std::size_t last = view_claim.j["bufferViews"].size() - 1;
+  view_claim.j["bufferViews"][last]["byteLength"] = (512 << 20) - 48;
+  view_claim.j["buffers"][1]["byteLength"] = 512 << 20;
+  expect_error(import_glb(view_claim), "more than meshopt can (256:1)");
+  EXPECT_LT(peak_rss_bytes(), 256ll << 20);
+  EXPECT_TRUE(import_glb(meshopt_quad(false)).ok());
 }
 
 // ---- bad input: each must be an error, with a precise message -----------------------
