@@ -201,14 +201,16 @@ Out element(const NpyArray& a, std::size_t i) {
   return Out{};
 }
 
-// storage index of every output element, output in `order`.
-std::vector<std::size_t> storage_indices(const NpyArray& a, NpyOrder order) {
+// Calls f(i, storage index of output element i) for every element in output `order`,
+// stopping early when f returns false; no index table (8 bytes an element) is built.
+template <class F>
+void for_each_storage_index(const NpyArray& a, NpyOrder order, F&& f) {
   const std::size_t n = static_cast<std::size_t>(a.size());
-  std::vector<std::size_t> idx(n);
   const bool same = (order == NpyOrder::kFortran) == a.fortran_order;
   if (same || a.shape.size() <= 1) {
-    for (std::size_t i = 0; i < n; ++i) idx[i] = i;
-    return idx;
+    for (std::size_t i = 0; i < n; ++i)
+      if (!f(i, i)) return;
+    return;
   }
   const std::size_t r = a.shape.size();
   std::vector<std::size_t> stride(r);  // storage strides in elements
@@ -222,7 +224,7 @@ std::vector<std::size_t> storage_indices(const NpyArray& a, NpyOrder order) {
   std::vector<std::int64_t> mi(r, 0);
   std::size_t off = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    idx[i] = off;
+    if (!f(i, off)) return;
     for (std::size_t k = 0; k < r; ++k) {
       const std::size_t d = order == NpyOrder::kC ? r - 1 - k : k;
       if (++mi[d] < a.shape[d]) {
@@ -233,7 +235,6 @@ std::vector<std::size_t> storage_indices(const NpyArray& a, NpyOrder order) {
       mi[d] = 0;
     }
   }
-  return idx;
 }
 
 std::string shape_repr(const std::vector<std::int64_t>& shape) {
@@ -304,37 +305,42 @@ std::int64_t NpyArray::size() const {
 }
 
 std::vector<double> NpyArray::to_double(NpyOrder order) const {
-  const auto idx = storage_indices(*this, order);
-  std::vector<double> out(idx.size());
-  for (std::size_t i = 0; i < idx.size(); ++i) out[i] = element<double>(*this, idx[i]);
+  std::vector<double> out(static_cast<std::size_t>(size()));
+  for_each_storage_index(*this, order, [&](std::size_t i, std::size_t at) {
+    out[i] = element<double>(*this, at);
+    return true;
+  });
   return out;
 }
 
 std::vector<float> NpyArray::to_float(NpyOrder order) const {
-  const auto idx = storage_indices(*this, order);
-  std::vector<float> out(idx.size());
-  for (std::size_t i = 0; i < idx.size(); ++i)
-    out[i] = dtype == NpyDtype::kFloat32 ? element<float>(*this, idx[i])
-                                         : static_cast<float>(element<double>(*this, idx[i]));
+  std::vector<float> out(static_cast<std::size_t>(size()));
+  for_each_storage_index(*this, order, [&](std::size_t i, std::size_t at) {
+    out[i] = dtype == NpyDtype::kFloat32 ? element<float>(*this, at) : static_cast<float>(element<double>(*this, at));
+    return true;
+  });
   return out;
 }
 
 absl::StatusOr<std::vector<std::int64_t>> NpyArray::to_int64(NpyOrder order) const {
-  const auto idx = storage_indices(*this, order);
-  std::vector<std::int64_t> out(idx.size());
+  std::vector<std::int64_t> out(static_cast<std::size_t>(size()));
   const bool floating = dtype == NpyDtype::kFloat32 || dtype == NpyDtype::kFloat64;
-  for (std::size_t i = 0; i < idx.size(); ++i) {
+  absl::Status status;
+  for_each_storage_index(*this, order, [&](std::size_t i, std::size_t at) {
     if (!floating) {
-      out[i] = element<std::int64_t>(*this, idx[i]);
-      continue;
+      out[i] = element<std::int64_t>(*this, at);
+      return true;
     }
-    const double v = element<double>(*this, idx[i]);
+    const double v = element<double>(*this, at);
     // 2^63 is exactly representable; anything at or beyond it does not fit.
-    if (!(std::trunc(v) == v) || v >= 9223372036854775808.0 || v < -9223372036854775808.0)
-      return absl::InvalidArgumentError(
-          StrCat("npy to_int64: element ", i, " = ", v, " is not an int64 integer"));
+    if (!(std::trunc(v) == v) || v >= 9223372036854775808.0 || v < -9223372036854775808.0) {
+      status = absl::InvalidArgumentError(StrCat("npy to_int64: element ", i, " = ", v, " is not an int64 integer"));
+      return false;
+    }
     out[i] = static_cast<std::int64_t>(v);
-  }
+    return true;
+  });
+  if (!status.ok()) return status;
   return out;
 }
 

@@ -1,6 +1,7 @@
 #include "core/io/npy.h"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
 #include <cstdio>
 #include <cstring>
@@ -174,6 +175,22 @@ TEST(Npy, RoundTripsEveryDtypeAndOrder) {
       }
     }
   }
+}
+
+// Converting a large uint8 array (a member that deflates from almost nothing) allocates its
+// output only: peak memory ≈ 1 + 4 bytes an element (an index table added 8 more).
+TEST(Npy, ConvertingAllocatesOnlyTheOutput) {
+  NpyArray a;
+  a.dtype = NpyDtype::kUInt8;
+  a.fortran_order = true;  // converted to C order: the strided walk
+  a.shape = {1 << 12, 1 << 13};
+  a.data.assign(std::size_t{1} << 25, 1);  // 32 MiB
+  const std::vector<float> f = a.to_float(NpyOrder::kC);
+  ASSERT_EQ(f.size(), std::size_t{1} << 25);
+  EXPECT_EQ(f.back(), 1.0f);
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  EXPECT_LT(static_cast<std::int64_t>(u.ru_maxrss) * 1024, 250ll << 20) << "32 MiB in, 128 MiB out";
 }
 
 TEST(Npy, ToInt64RejectsFractions) {
