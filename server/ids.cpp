@@ -1,6 +1,8 @@
 #include "server/ids.h"
 
-#include <random>
+#include <openssl/rand.h>
+
+#include <stdexcept>
 
 namespace autorig::server {
 
@@ -10,15 +12,13 @@ std::string IdGenerator::next(std::string_view prefix, int words) {
   id.push_back('-');
   std::lock_guard lock(mu_);
   for (int w = 0; w < words; ++w) {
-    std::uint64_t v = rng_.next_u64();
+    std::uint64_t v = 0;
+    if (rng_) v = rng_->next_u64();
+    else if (RAND_bytes(reinterpret_cast<unsigned char*>(&v), sizeof v) != 1)
+      throw std::runtime_error("IdGenerator: RAND_bytes failed");
     for (int i = 0; i < 16; ++i, v >>= 4) id.push_back(kHex[v & 15]);
   }
   return id;
-}
-
-std::uint64_t random_seed() {
-  std::random_device device;
-  return (static_cast<std::uint64_t>(device()) << 32) ^ device();
 }
 
 }  // namespace autorig::server

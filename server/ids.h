@@ -1,11 +1,13 @@
-// Random identifiers ("job-3f9c…"): unguessable enough to serve as lease fencing tokens,
-// from a seeded generator so tests are reproducible (production seeds from the OS).
+// Random identifiers ("job-3f9c…").  Lease ids are fencing tokens and request ids name
+// other users' work, so production ids come from OpenSSL's CSPRNG (RAND_bytes); a seeded
+// generator (xoshiro256**, predictable) exists for reproducible tests only.
 #pragma once
 
 #include "core/nn/rng.h"
 
 #include <cstdint>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -13,17 +15,18 @@ namespace autorig::server {
 
 class IdGenerator {
  public:
+  // Ids from RAND_bytes: unguessable.
+  IdGenerator() = default;
+  // Reproducible ids for tests (ServerOptions::seed ≠ 0): guessable, never for production.
   explicit IdGenerator(std::uint64_t seed) : rng_(seed) {}
 
-  // prefix + "-" + 2·words·8 hex digits.
+  // prefix + "-" + 16·words hex digits (64 random bits a word).  Throws std::runtime_error
+  // if the CSPRNG fails (no entropy): an id must never be weak.
   std::string next(std::string_view prefix, int words = 1);
 
  private:
   std::mutex mu_;
-  nn::Rng rng_;
+  std::optional<nn::Rng> rng_;
 };
-
-// A seed from std::random_device, for production.
-std::uint64_t random_seed();
 
 }  // namespace autorig::server

@@ -117,16 +117,18 @@ absl::Status WorkDispatcher::complete(const v1::CompletePredictRequest& request)
   std::vector<std::pair<std::shared_ptr<PendingPredict>, const v1::PredictItemResult*>> answers;
   ServingModels models;
   std::uint32_t batch_size = 0;
-  std::string leased_to;
   {
     std::lock_guard lock(mu_);
     auto it = in_flight_.find(request.batch_id());
     if (it == in_flight_.end())
       return absl::NotFoundError(absl::StrCat("batch '", request.batch_id(), "' is not in flight (expired or unknown)"));
     InFlightBatch& batch = it->second;
+    // Only the worker the batch was leased to may answer it (worker ids are unguessable,
+    // server/ids.h): another caller cannot forge results for someone else's meshes.
+    if (batch.worker_id != request.worker_id())
+      return absl::PermissionDeniedError(absl::StrCat("batch '", request.batch_id(), "' is leased to another worker"));
     models = batch.models;
     batch_size = batch.size;
-    leased_to = batch.worker_id;
     for (const v1::PredictItemResult& result : request.results()) {
       auto item = std::find_if(batch.items.begin(), batch.items.end(),
                                [&](const auto& p) { return p->item.request_id() == result.request_id(); });
@@ -139,9 +141,6 @@ absl::Status WorkDispatcher::complete(const v1::CompletePredictRequest& request)
   }
   wake_.notify_one();
   drained_.notify_all();
-  if (leased_to != request.worker_id())
-    spdlog::warn("event=batch_completed_by_other_worker batch={} leased_to={} completed_by={}", request.batch_id(),
-                 leased_to, request.worker_id());
   const TimePoint now = clock_.now();
   for (auto& [p, result] : answers) {
     if (result->error_code() != 0) {

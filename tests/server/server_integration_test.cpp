@@ -804,6 +804,19 @@ TEST_F(ServerIntegrationTest, ResultsMayArriveInSeveralCompletePredictCalls) {
   ASSERT_TRUE(worker.pull(work, false, 2000));
   ASSERT_TRUE(work.has_predict());
   ASSERT_EQ(work.predict().items_size(), 2);
+  {
+    // Another registered worker cannot answer (forge) a batch leased to this one.
+    FakeWorker other(worker_channel());
+    v1::CompletePredictRequest forged;
+    forged.set_worker_id(other.id());
+    forged.set_batch_id(work.predict().batch_id());
+    forged.add_results()->set_request_id("first");
+    grpc::ClientContext context;
+    FakeWorker::authorize(context);
+    v1::CompletePredictResponse ignored;
+    const grpc::Status refused = other.stub().CompletePredict(&context, forged, &ignored);
+    EXPECT_EQ(refused.error_code(), grpc::StatusCode::PERMISSION_DENIED) << refused.error_message();
+  }
   for (const char* id : {"second", "first"}) {  // one call per item
     v1::CompletePredictRequest done;
     done.set_worker_id(worker.id());
