@@ -41,6 +41,7 @@ grpc::ServerUnaryReactor* WorkerServiceImpl::Register(grpc::CallbackServerContex
   response->set_heartbeat_interval_ms(static_cast<std::uint32_t>(ctx_.config.heartbeat_interval_ms));
   response->set_lease_timeout_ms(static_cast<std::uint32_t>(ctx_.config.lease_timeout_ms));
   response->set_max_batch_size(static_cast<std::uint32_t>(ctx_.config.max_batch_size));
+  response->set_max_message_bytes(static_cast<std::uint64_t>(ctx_.config.max_message_bytes));
   return finish_unary(context, grpc::Status::OK);
 }
 

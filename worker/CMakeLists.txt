@@ -17,6 +17,7 @@ add_library(autorig_worker
   predict_runner.cpp
   model_cache.cpp
   server_link.cpp
+  complete_split.cpp
   artifact_client.cpp
   lease_monitor.cpp
   job_observer.cpp

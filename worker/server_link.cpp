@@ -14,8 +14,11 @@ absl::Status from_grpc(const grpc::Status& status) {
 }
 
 bool is_transient(const absl::Status& status) {
-  return status.code() == absl::StatusCode::kUnavailable || status.code() == absl::StatusCode::kDeadlineExceeded ||
-         status.code() == absl::StatusCode::kResourceExhausted;
+  // gRPC's own size refusal ("Received message larger than max (N vs. M)") is
+  // RESOURCE_EXHAUSTED too, and no retry can make the message smaller.
+  if (status.code() == absl::StatusCode::kResourceExhausted)
+    return status.message().find("larger than max") == absl::string_view::npos;
+  return status.code() == absl::StatusCode::kUnavailable || status.code() == absl::StatusCode::kDeadlineExceeded;
 }
 
 absl::StatusOr<std::unique_ptr<ServerLink>> ServerLink::connect(const LinkOptions& options) {

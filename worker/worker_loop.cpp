@@ -1,8 +1,9 @@
-#include "worker/status_text.h"
 #include "worker/worker_loop.h"
 
 #include "worker/command.h"
+#include "worker/complete_split.h"
 #include "worker/predict_response.h"
+#include "worker/status_text.h"
 
 #include <absl/strings/str_cat.h>
 #include <spdlog/spdlog.h>
@@ -62,6 +63,7 @@ absl::Status Coordinator::register_pool() {
   if (!status.ok()) return status;
   worker_id_ = response.worker_id();
   if (response.max_batch_size() > 0) options_.batch.max_batch_size = response.max_batch_size();
+  server_max_message_bytes_ = response.max_message_bytes();
   auto interval = options_.heartbeat_override.count() > 0
                       ? options_.heartbeat_override
                       : std::chrono::milliseconds(std::max<std::uint32_t>(response.heartbeat_interval_ms(), 100));
@@ -108,10 +110,20 @@ void Coordinator::serve_batch(const v1::PredictBatch& batch) {
   complete.set_worker_id(worker_id_);
   int errors = 0;
   for (const auto& r : complete.results()) errors += r.error_code() != 0;
-  v1::CompletePredictResponse response;
-  absl::Status status = link_.with_retry("CompletePredict", stop_, std::chrono::seconds(30), [&](grpc::ClientContext& c) {
-    return link_.stub().CompletePredict(&c, complete, &response);
-  });
+  // Below the smaller of the two limits, less room for gRPC's own framing.
+  std::uint64_t limit = static_cast<std::uint64_t>(link_.options().max_message_bytes);
+  if (server_max_message_bytes_ > 0) limit = std::min(limit, server_max_message_bytes_);
+  const auto parts = split_complete_predict(complete, std::max<std::uint64_t>(limit, 2048) - 1024);
+  absl::Status status;
+  for (const v1::CompletePredictRequest& part : parts) {
+    v1::CompletePredictResponse response;
+    status = link_.with_retry("CompletePredict", stop_, std::chrono::seconds(30), [&](grpc::ClientContext& c) {
+      return link_.stub().CompletePredict(&c, part, &response);
+    });
+    if (!status.ok()) break;
+  }
+  if (parts.size() > 1)
+    spdlog::info("event=batch_answer_split worker={} batch={} parts={}", worker_id_, batch.batch_id(), parts.size());
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   if (status.ok())
     spdlog::info("event=batch_completed worker={} batch={} items={} errors={} compute_s={:.4f} total_s={:.4f}",

@@ -67,6 +67,7 @@ class Coordinator {
   const StopFlag& stop_;
   CoordinatorOptions options_;
   std::string worker_id_;
+  std::uint64_t server_max_message_bytes_ = 0;  // from Register; 0 = our link's own limit
   std::unique_ptr<LeaseMonitor> monitor_;
   std::mutex pull_mu_;
   grpc::ClientContext* pull_context_ = nullptr;

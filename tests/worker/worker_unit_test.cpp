@@ -9,10 +9,12 @@
 #include "core/rig/skeleton.h"
 #include "worker/batch_shares.h"
 #include "worker/command.h"
+#include "worker/complete_split.h"
 #include "worker/job_observer.h"
 #include "worker/model_cache.h"
 #include "worker/predict_response.h"
 #include "worker/predict_runner.h"
+#include "worker/server_link.h"
 #include "worker/train_job.h"
 #include "worker/train_runner.h"
 #include "worker/worker_options.h"
@@ -632,6 +634,48 @@ TEST(UnpackDataset, OneFileAndNpzStayWhole) {
 
 // ---------------------------------------------------------------------------------------
 // Options
+
+// A batch's answer goes in parts under the server's limit; an answer too large alone is
+// RESOURCE_EXHAUSTED with the reason, and the others are still delivered.
+TEST(CompleteSplit, PartsUnderTheLimitAndOversizedItemsRefused) {
+  v1::CompletePredictRequest all;
+  all.set_worker_id("worker-1");
+  all.set_batch_id("batch-1");
+  all.set_compute_seconds(2.5);
+  for (int i = 0; i < 10; ++i) {
+    auto* r = all.add_results();
+    r->set_request_id("req-" + std::to_string(i));
+    r->mutable_response()->set_glb(std::string(i == 7 ? 50'000 : 3'000, 'x'));
+  }
+  const auto parts = split_complete_predict(all, 10'000);
+  ASSERT_GT(parts.size(), 1u);
+  int delivered = 0;
+  for (std::size_t p = 0; p < parts.size(); ++p) {
+    EXPECT_LE(parts[p].ByteSizeLong(), 10'000u) << "part " << p;
+    EXPECT_EQ(parts[p].worker_id(), "worker-1");
+    EXPECT_EQ(parts[p].batch_id(), "batch-1");
+    EXPECT_EQ(parts[p].compute_seconds(), p == 0 ? 2.5 : 0.0);
+    for (const auto& r : parts[p].results()) {
+      ++delivered;
+      if (r.request_id() == "req-7") {
+        EXPECT_EQ(r.error_code(), static_cast<int>(grpc::StatusCode::RESOURCE_EXHAUSTED));
+        EXPECT_NE(r.error_message().find("more than the server's message limit of 10000"), std::string::npos);
+      } else {
+        EXPECT_EQ(r.error_code(), 0);
+        EXPECT_EQ(r.response().glb().size(), 3'000u);
+      }
+    }
+  }
+  EXPECT_EQ(delivered, 10) << "every item answered once";
+  EXPECT_EQ(split_complete_predict(all, 1ull << 30).size(), 1u);
+}
+
+TEST(ServerLink, ASizeRefusalIsNotRetried) {
+  EXPECT_TRUE(is_transient(absl::ResourceExhaustedError("the predict queue is full")));
+  EXPECT_FALSE(is_transient(absl::ResourceExhaustedError("Received message larger than max (70000000 vs. 67108864)")));
+  EXPECT_TRUE(is_transient(absl::UnavailableError("connection refused")));
+  EXPECT_FALSE(is_transient(absl::InvalidArgumentError("bad")));
+}
 
 TEST(WorkerOptions, DefaultsFlagsAndErrors) {
   absl::StatusOr<WorkerOptions> o = parse_worker_options(
