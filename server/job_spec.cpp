@@ -47,6 +47,7 @@ absl::StatusOr<v1::JobSpec> validate_submit(const v1::SubmitJobRequest& request,
         if (!parsed_json.ok()) return parsed_json.status();
         nlohmann::json& config = *parsed_json;
         if (!config.is_object()) return absl::InvalidArgumentError("spec.train.config_json: not a JSON object");
+        if (absl::Status st = train::check_no_local_paths(config, "spec.train.config_json"); !st.ok()) return st;
         if (config.contains("data") && !config["data"].is_object())
           return absl::InvalidArgumentError("spec.train.config_json: data: expected an object");
         // The worker always sets data.paths to the job's dataset (worker/train_job.cpp), so

@@ -30,6 +30,7 @@ absl::StatusOr<json> train_config_json(const v1::TrainJobSpec& spec, const std::
     absl::StatusOr<json> parsed = io::parse_bounded_json(spec.config_json(), "config_json");
     if (!parsed.ok()) return parsed.status();
     const json& overrides = *parsed;
+    if (absl::Status st = train::check_no_local_paths(overrides, "config_json"); !st.ok()) return st;
     if (!overrides.is_object()) return absl::InvalidArgumentError("config_json must be a JSON object");
     explicit_mode = overrides.contains("mode");
     j.merge_patch(overrides);

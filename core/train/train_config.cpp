@@ -2,6 +2,8 @@
 // field cannot be half-serialized; unknown keys and bad values name the full key path.
 #include "core/train/train_config.h"
 
+#include <absl/strings/str_cat.h>
+
 #include "core/models/model.h"
 #include "core/nn/losses.h"
 #include "core/train/trainer.h"
@@ -287,6 +289,16 @@ int parse_enum(const json& j, const char* key, const char* const (&names)[N]) {
 }
 
 }  // namespace
+
+absl::Status check_no_local_paths(const json& config, std::string_view what) {
+  if (!config.is_object()) return absl::OkStatus();
+  for (const char* key : {"skeleton_checkpoint", "init_checkpoint"})
+    if (config.contains(key))
+      return absl::InvalidArgumentError(absl::StrCat(std::string(what), ": ", key,
+                                                     " names a file on the worker; a job's data and models come "
+                                                     "from its dataset_id and the model catalog"));
+  return absl::OkStatus();  // data.paths is always replaced by the job's dataset (worker/train_job.cpp)
+}
 
 absl::StatusOr<TrainConfig> parse_train_config(const json& j) {
   TrainConfig c;

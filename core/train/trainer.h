@@ -21,6 +21,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 
 namespace autorig::train {
 
@@ -28,6 +29,12 @@ namespace autorig::train {
 // Unknown keys and out-of-range values are InvalidArgument naming the key.
 absl::StatusOr<TrainConfig> parse_train_config(const nlohmann::json& json);
 nlohmann::json to_json(const TrainConfig& config);
+
+// A config from a job (config_json) must not name files on the worker: skeleton_checkpoint
+// and init_checkpoint would load any file the worker can read (another user's model, or
+// worse).  InvalidArgument "<what>: <key> names a file on the worker; …" for a config that
+// sets one.  (data.paths may stay: the worker replaces it with the job's dataset.)
+absl::Status check_no_local_paths(const nlohmann::json& config, std::string_view what);
 
 struct StepReport {
   std::int64_t epoch = 0, epochs = 0;

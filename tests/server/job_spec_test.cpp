@@ -77,6 +77,9 @@ TEST_F(JobSpecTest, RejectsWithTheFieldNamed) {
   EXPECT_EQ(deep.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(deep.message().find("spec.train.config_json: JSON nests deeper than 32 levels"), std::string::npos)
       << deep.message();
+  const absl::Status local = check(train(R"({"init_checkpoint": "/var/lib/autorig/models/theirs.ckpt"})"));
+  EXPECT_EQ(local.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(local.message().find("init_checkpoint names a file on the worker"), std::string::npos) << local.message();
   const absl::Status unknown = check(train(R"({"epochz": 3})"));
   EXPECT_EQ(unknown.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(unknown.message().find("epochz"), std::string::npos) << unknown.message();

@@ -588,6 +588,14 @@ TEST(TrainConfigJson, RejectsBadInput) {
   EXPECT_NE(std::string(unknown.status().message()).find("no_such_key"), std::string::npos) << unknown.status();
   spec.set_config_json(R"({"data": 3})");
   EXPECT_EQ(train_config_json(spec, "/d").status().code(), absl::StatusCode::kInvalidArgument);
+  for (const char* key : {"init_checkpoint", "skeleton_checkpoint"}) {
+    spec.set_config_json(std::string(R"({")") + key + R"(": "/etc/shadow"})");
+    absl::StatusOr<json> local = train_config_json(spec, "/d");
+    EXPECT_EQ(local.status().code(), absl::StatusCode::kInvalidArgument) << key;
+    EXPECT_NE(std::string(local.status().message()).find(std::string(key) + " names a file on the worker"),
+              std::string::npos)
+        << local.status();
+  }
   spec.set_config_json("");
   spec.set_model("no-such-model");
   EXPECT_EQ(train_config_json(spec, "/d").status().code(), absl::StatusCode::kInvalidArgument);
