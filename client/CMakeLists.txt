@@ -30,7 +30,9 @@ add_executable(rigctl rigctl.cpp
   predict_job_command.cpp
   # [sources: one line a command above this marker]
   )
-target_link_libraries(rigctl PRIVATE autorig::core autorig::client_service autorig::warnings spdlog::spdlog)
+find_package(OpenSSL REQUIRED)  # serve_command.cpp: the workers' random token
+target_link_libraries(rigctl PRIVATE autorig::core autorig::client_service autorig::warnings spdlog::spdlog
+  OpenSSL::Crypto)
 
 # The Python client, package autorig (client/python).
 add_subdirectory(python)

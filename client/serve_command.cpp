@@ -7,9 +7,11 @@
 #include "client/synth_command.h"
 
 #include <nlohmann/json.hpp>
+#include <openssl/rand.h>
 #include <spdlog/spdlog.h>
 
 #include <signal.h>
+#include <stdexcept>
 #include <unistd.h>
 
 #include <cstdio>
@@ -103,6 +105,16 @@ std::vector<std::string> mpirun_command(const ServeConfig& c, const std::string&
   return argv;
 }
 
+// 128 random bits as hex, from OpenSSL's CSPRNG.
+std::string random_worker_token() {
+  unsigned char bytes[16];
+  if (RAND_bytes(bytes, sizeof bytes) != 1) throw std::runtime_error("RAND_bytes failed");
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string out = "worker-";
+  for (unsigned char b : bytes) out += {kHex[b >> 4], kHex[b & 15]};
+  return out;
+}
+
 // The first token of a tokens file (server/auth.h: one a line, '#' comments, blanks ignored).
 std::string first_token(const std::string& path) {
   std::ifstream f(path);
@@ -146,7 +158,19 @@ int run_serve(const std::vector<std::string>& args) {
   std::vector<std::string> server_argv = {server_bin, "--listen", c.listen, "--metrics", c.metrics,
                                           "--data", data, "--port-file", port_file,
                                           "--metrics-port-file", metrics_port_file};
-  if (!c.tokens.empty()) server_argv.insert(server_argv.end(), {"--tokens", c.tokens});
+  // With tokens, the workers get their own credential (rig-server refuses studio tokens on
+  // WorkerService): a fresh random token, in the server's --worker-tokens file and in the
+  // workers' --token-file, both readable by the owner only.
+  const std::string worker_token_file = data + "/worker-token";
+  if (!c.tokens.empty()) {
+    if (first_token(c.tokens).empty()) throw CommandError(exit_code::kInvalidInput, c.tokens + ": no token in the file");
+    {
+      std::ofstream f(worker_token_file, std::ios::trunc);
+      f << random_worker_token() << "\n";
+    }
+    fs::permissions(worker_token_file, fs::perms::owner_read | fs::perms::owner_write, ec);
+    server_argv.insert(server_argv.end(), {"--tokens", c.tokens, "--worker-tokens", worker_token_file});
+  }
   spdlog::info("event=serve_start server_bin={} worker_bin={} data={}", server_bin, worker_bin, data);
   SpawnOptions spawn_options;
   spawn_options.stdout_to_stderr = true;
@@ -191,18 +215,7 @@ int run_serve(const std::vector<std::string>& args) {
   }
 
   std::vector<std::string> pool_argv = mpirun_command(c, worker_bin, addr);
-  if (!c.tokens.empty()) {
-    // The server wants a token from its workers too: the first one of the tokens file.
-    const std::string token = first_token(c.tokens);
-    if (token.empty()) throw CommandError(exit_code::kInvalidInput, c.tokens + ": no token in the file");
-    const std::string token_file = data + "/worker-token";
-    {
-      std::ofstream f(token_file, std::ios::trunc);
-      f << token << "\n";
-    }
-    fs::permissions(token_file, fs::perms::owner_read | fs::perms::owner_write, ec);
-    pool_argv.insert(pool_argv.end(), {"--token-file", token_file});
-  }
+  if (!c.tokens.empty()) pool_argv.insert(pool_argv.end(), {"--token-file", worker_token_file});
   spdlog::info("event=pool_start command=\"{}\"", join(pool_argv));
   ChildProcess pool = ChildProcess::spawn(pool_argv, spawn_options);
 

@@ -98,7 +98,11 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
   if (!options.tokens_file.empty()) {
     AR_ASSIGN_OR_RETURN(p->tokens, TokenSet::load(options.tokens_file));
   }
-  p->worker_tokens = p->tokens;
+  // A studio's token must not drive WorkerService (a worker reads every caller's meshes and
+  // answers for them): with --tokens, the workers' credential is a separate file.
+  if (!options.tokens_file.empty() && options.worker_tokens_file.empty())
+    return absl::InvalidArgumentError(
+        "--tokens needs --worker-tokens FILE too: studio tokens do not authenticate workers");
   if (!options.worker_tokens_file.empty()) {
     AR_ASSIGN_OR_RETURN(p->worker_tokens, TokenSet::load(options.worker_tokens_file));
   }

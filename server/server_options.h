@@ -16,7 +16,7 @@ struct ServerOptions {
   std::filesystem::path data_dir;           // required: autorig.db, artifacts/, tmp/
   std::filesystem::path models_dir;         // <name>.ckpt files behind builtin:<name>; may be empty
   std::string tokens_file;                  // RigService calls that change state
-  std::string worker_tokens_file;           // WorkerService; empty = the tokens file
+  std::string worker_tokens_file;           // WorkerService; required with tokens_file (a separate credential)
   std::string tls_cert_file, tls_key_file;  // both or neither
   std::string port_file, metrics_port_file; // written with the chosen port once listening
   std::string log_level = "info";

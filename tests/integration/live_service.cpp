@@ -56,9 +56,10 @@ LiveService::LiveService(LiveServiceOptions options) : options_(std::move(option
   if (!options_.tokens.empty()) {
     std::ofstream f(data_dir_ + "/tokens");
     for (const auto& t : options_.tokens) f << t << "\n";
-    // The server then wants a token from its workers too (rig-worker --token-file).
+    // The workers' own credential (rig-server --worker-tokens, rig-worker --token-file).
     std::ofstream w(data_dir_ + "/worker-token");
-    w << options_.tokens.front() << "\n";
+    w << "itest-worker-" << options_.name << "\n";
+    options_.server_flags.insert(options_.server_flags.end(), {"--worker-tokens", data_dir_ + "/worker-token"});
   }
 }
 

@@ -393,6 +393,26 @@ TEST_F(ServerIntegrationTest, InvalidAndOversizedMeshesAreInvalidArgumentAndTheS
   EXPECT_EQ(worker_->items_computed(), 1);
 }
 
+// A studio token does not authenticate a worker, and a server with studio tokens but no
+// separate worker credential does not start.
+TEST_F(ServerIntegrationTest, StudioTokensDoNotDriveWorkerService) {
+  auto stub = v1::WorkerService::NewStub(worker_channel());
+  grpc::ClientContext context;
+  authorize(context);  // the studio's token
+  v1::RegisterRequest request;
+  request.set_hostname("intruder");
+  v1::RegisterResponse response;
+  EXPECT_EQ(stub->Register(&context, request, &response).error_code(), grpc::StatusCode::UNAUTHENTICATED);
+
+  ServerOptions options;
+  options.listen = "127.0.0.1:0";
+  options.data_dir = dir_.path() / "other-data";
+  options.tokens_file = (dir_.path() / "tokens").string();
+  auto refused = RigServer::start(options);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("--tokens needs --worker-tokens"), std::string::npos) << refused.status();
+}
+
 TEST_F(ServerIntegrationTest, StateChangingCallsNeedAToken) {
   v1::SubmitJobRequest request;
   request.set_idempotency_key("no-token");
