@@ -34,7 +34,7 @@ target_link_libraries(autorig_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 
 # autorig_predict_layout: a PredictResponse back into a rig and the competition's npy layout,
 # shared by rigctl and rig-worker (batch-prediction results).
-add_library(autorig_predict_layout convert/predict_layout.cpp)
+add_library(autorig_predict_layout convert/predict_layout.cpp convert/predict_options.cpp)
 add_library(autorig::predict_layout ALIAS autorig_predict_layout)
 target_include_directories(autorig_predict_layout PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(autorig_predict_layout PUBLIC autorig::core autorig::proto PRIVATE autorig::warnings)

@@ -40,7 +40,7 @@ add_library(autorig_server
   server.cpp)
 add_library(autorig::server ALIAS autorig_server)
 target_link_libraries(autorig_server
-  PUBLIC autorig::core autorig::proto gRPC::grpc++ gRPC::grpc++_reflection SQLite::SQLite3 OpenSSL::Crypto
+  PUBLIC autorig::core autorig::proto autorig::predict_layout gRPC::grpc++ gRPC::grpc++_reflection SQLite::SQLite3 OpenSSL::Crypto
          spdlog::spdlog prometheus-cpp::core prometheus-cpp::pull
   PRIVATE autorig::warnings)
 

@@ -1,6 +1,7 @@
 #include "server/job_spec.h"
 
 #include "core/io/bounded_json.h"
+#include "proto/convert/predict_options.h"
 #include "core/models/model.h"
 #include "core/train/trainer.h"
 #include "server/status_macros.h"
@@ -68,11 +69,7 @@ absl::StatusOr<v1::JobSpec> validate_submit(const v1::SubmitJobRequest& request,
       if (batch.dataset_id().empty()) return absl::InvalidArgumentError("spec.batch_predict.dataset_id is required");
       AR_RETURN_IF_ERROR(check_dataset(batch.dataset_id(), "spec.batch_predict.dataset_id", store));
       const v1::PredictOptions& options = batch.options();
-      if (options.skin_top_k() > 22) return absl::InvalidArgumentError("spec.batch_predict.options.skin_top_k: above 22");
-      if (options.glb_influences() != 0 && options.glb_influences() != 4 && options.glb_influences() != 8)
-        return absl::InvalidArgumentError("spec.batch_predict.options.glb_influences: not 4 or 8");
-      if (!v1::JointNaming_IsValid(options.naming()))
-        return absl::InvalidArgumentError("spec.batch_predict.options.naming: unknown value");
+      AR_RETURN_IF_ERROR(convert::check_predict_options(options, "spec.batch_predict.options"));
       absl::StatusOr<ServingModels> models = catalog.resolve_pair(batch.skeleton_model_id(), batch.skin_model_id());
       if (!models.ok())
         return absl::Status(models.status().code(), absl::StrCat("spec.batch_predict: ", models.status().message()));

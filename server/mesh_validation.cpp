@@ -2,6 +2,8 @@
 
 #include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/import.h"
+#include "core/predict/rig_input.h"
+#include "proto/convert/predict_options.h"
 #include "core/rig/skeleton.h"
 #include "server/status_macros.h"
 
@@ -19,17 +21,6 @@ constexpr int kJointFloats = 3 * rig::kNumJoints;
 
 absl::Status invalid(const std::string& field, const std::string& problem) {
   return absl::InvalidArgumentError(absl::StrCat(field, ": ", problem));
-}
-
-absl::Status validate_options(const v1::PredictOptions& options) {
-  if (options.skin_top_k() > static_cast<unsigned>(rig::kNumJoints)) return invalid("options.skin_top_k", absl::StrCat(options.skin_top_k(), " is above 22"));
-  if (options.glb_influences() != 0 && options.glb_influences() != 4 && options.glb_influences() != 8)
-    return invalid("options.glb_influences", absl::StrCat(options.glb_influences(), " is not 4 or 8"));
-  if (!v1::JointNaming_IsValid(options.naming()))
-    return invalid("options.naming", absl::StrCat("unknown value ", static_cast<int>(options.naming())));
-  if (!v1::OutputFormat_IsValid(options.output_format()))
-    return invalid("options.output_format", absl::StrCat("unknown value ", static_cast<int>(options.output_format())));
-  return absl::OkStatus();
 }
 
 absl::Status validate_joints(const v1::PredictRequest& request) {
@@ -63,36 +54,24 @@ absl::Status validate_mesh_arrays(const v1::MeshArrays& mesh, const ServerConfig
   if (face_count > config.max_faces)
     return invalid(field + ".faces",
                    absl::StrCat(face_count, " faces exceed the server's limit of ", config.max_faces, " (max_faces)"));
-  if (face_count == 0 && vertex_count < config.sample_points)
-    return invalid(field + ".faces", absl::StrCat("the mesh has no faces and only ", vertex_count,
-                                                  " vertices; sampling without faces needs at least ",
-                                                  config.sample_points));
-  float lo[3] = {std::numeric_limits<float>::max(), std::numeric_limits<float>::max(),
-                 std::numeric_limits<float>::max()};
-  float hi[3] = {std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest(),
-                 std::numeric_limits<float>::lowest()};
-  for (int i = 0; i < mesh.vertices_size(); ++i) {
-    const float v = mesh.vertices(i);
-    if (!std::isfinite(v))
-      return invalid(field + ".vertices", absl::StrCat("vertex ", i / 3, " has a non-finite coordinate"));
-    lo[i % 3] = std::min(lo[i % 3], v);
-    hi[i % 3] = std::max(hi[i % 3], v);
-  }
-  const float extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
-  if (!(extent > 1e-12f)) return invalid(field + ".vertices", "all vertices coincide (zero extent)");
-  for (int i = 0; i < mesh.faces_size(); ++i) {
-    const std::int32_t index = mesh.faces(i);
-    if (index < 0 || index >= vertex_count)
-      return invalid(field + ".faces", absl::StrCat("face ", i / 3, " has vertex index ", index, " outside [0, ",
-                                                    vertex_count, ")"));
-  }
+  // The geometry by the rigger's own rule (core/predict/rig_input.h), so what is admitted
+  // is what the worker can rig.
+  const Eigen::Map<const mesh::Matrix3Xf> vertices(mesh.vertices().data(), 3, vertex_count);
+  const Eigen::Map<const mesh::Matrix3Xi> faces(mesh.faces().data(), 3, face_count);
+  const predict::RigInputLimits limits{.max_vertices = config.max_vertices,
+                                       .max_faces = config.max_faces,
+                                       .sample_points = config.sample_points};
+  if (absl::Status st = predict::check_rig_vertices(vertices, limits); !st.ok())
+    return invalid(field + ".vertices", std::string(st.message()));
+  if (absl::Status st = predict::check_rig_faces(vertices, faces, limits); !st.ok())
+    return invalid(field + ".faces", std::string(st.message()));
   return absl::OkStatus();
 }
 
 absl::StatusOr<DecodedPredict> decode_predict_request(const v1::PredictRequest& request, const ServerConfig& config) {
   if (request.request_id().size() > 128) return invalid("request_id", "longer than 128 bytes");
   AR_RETURN_IF_ERROR(validate_joints(request));
-  AR_RETURN_IF_ERROR(validate_options(request.options()));
+  AR_RETURN_IF_ERROR(convert::check_predict_options(request.options(), "options"));
   DecodedPredict decoded;
   v1::PredictItem& item = decoded.item;
   item.set_request_id(request.request_id());

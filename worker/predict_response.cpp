@@ -5,6 +5,7 @@
 #include "core/mesh/gltf_rig_export.h"
 #include "core/mesh/skin_influences.h"
 #include "core/rig/skeleton.h"
+#include "proto/convert/predict_options.h"
 
 #include <absl/strings/str_cat.h>
 
@@ -22,9 +23,7 @@ mesh::JointNaming naming_of(v1::JointNaming naming) {
 }
 
 int top_k_of(const v1::PredictOptions& o) { return o.skin_top_k() == 0 ? 4 : static_cast<int>(o.skin_top_k()); }
-int glb_influences_of(const v1::PredictOptions& o) {
-  return o.glb_influences() == 0 ? 4 : static_cast<int>(o.glb_influences());
-}
+using convert::glb_influences_of;
 
 // `file` (the caller's own, or the merged GLB) with the rig added.  The server imported the
 // caller's file within its limits and sent its vertices; the same import here must give the
@@ -73,15 +72,7 @@ absl::StatusOr<ItemMesh> item_mesh(const v1::PredictItem& item) {
   return out;
 }
 
-absl::Status check_options(const v1::PredictOptions& options) {
-  if (top_k_of(options) > rig::kNumJoints)
-    return absl::InvalidArgumentError(
-        absl::StrCat("options.skin_top_k is ", options.skin_top_k(), "; at most ", rig::kNumJoints));
-  if (glb_influences_of(options) > 8)
-    return absl::InvalidArgumentError(
-        absl::StrCat("options.glb_influences is ", options.glb_influences(), "; at most 8"));
-  return absl::OkStatus();
-}
+absl::Status check_options(const v1::PredictOptions& options) { return convert::check_predict_options(options, "options"); }
 
 absl::StatusOr<v1::PredictResponse> build_response(const v1::PredictItem& item, const ItemMesh& mesh,
                                                    const predict::RigResult& result,

@@ -6,6 +6,7 @@
 #include "core/nn/rng.h"
 #include "core/predict/cloud_ensemble.h"
 #include "core/predict/mirror_average.h"
+#include "core/predict/rig_input.h"
 
 #include <absl/strings/str_cat.h>
 #include <nlohmann/json.hpp>
@@ -24,17 +25,14 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-absl::Status check_request(const RigRequest& r, std::size_t i, bool have_skeleton) {
+absl::Status check_request(const RigRequest& r, std::size_t i, bool have_skeleton, const RigInputLimits& limits) {
   const auto bad = [i](auto&&... parts) {
     return absl::InvalidArgumentError(absl::StrCat("request ", i, ": ", parts...));
   };
-  if (r.vertices == nullptr || r.vertices->cols() == 0) return bad("no vertices");
-  if (!r.vertices->allFinite()) return bad("a vertex coordinate is NaN or infinite");
-  if (r.faces != nullptr && r.faces->size() > 0) {
-    const auto lo = r.faces->minCoeff(), hi = r.faces->maxCoeff();
-    if (lo < 0 || hi >= r.vertices->cols())
-      return bad("face index ", lo < 0 ? lo : hi, " out of range [0, ", r.vertices->cols(), ")");
-  }
+  if (r.vertices == nullptr || r.vertices->cols() == 0) return bad("the mesh has no vertices");
+  const mesh::Matrix3Xi no_faces(3, 0);
+  if (absl::Status st = check_rig_input(*r.vertices, r.faces ? *r.faces : no_faces, limits); !st.ok())
+    return bad(st.message());
   if (r.joints && !r.joints->allFinite()) return bad("a joint coordinate is NaN or infinite");
   if (!r.joints && !have_skeleton) return bad("no joints given and no skeleton model loaded");
   return absl::OkStatus();
@@ -119,9 +117,10 @@ absl::StatusOr<std::vector<RigResult>> Rigger::rig(std::span<const RigRequest> r
   std::vector<mesh::Matrix3Xf> normalized(requests.size());
   nn::Mat<float> points(3, B * NK);  // 3 × (B·K·N)
   bool need_skeleton = false;
+  const RigInputLimits input_limits{.sample_points = N, .vertex_samples = options_.vertex_samples};
   for (std::size_t i = 0; i < requests.size(); ++i) {
     const RigRequest& r = requests[i];
-    if (auto status = check_request(r, i, skeleton_ != nullptr); !status.ok()) return status;
+    if (auto status = check_request(r, i, skeleton_ != nullptr, input_limits); !status.ok()) return status;
     need_skeleton |= !r.joints.has_value();
     const auto t0 = Clock::now();
     try {
@@ -133,9 +132,6 @@ absl::StatusOr<std::vector<RigResult>> Rigger::rig(std::span<const RigRequest> r
       sampling.num_samples = N;
       // Without faces every point must be a vertex.
       sampling.vertex_samples = faces.cols() == 0 ? N : std::min(options_.vertex_samples, N);
-      if (faces.cols() == 0 && r.vertices->cols() < N)
-        return absl::InvalidArgumentError(absl::StrCat("request ", i, ": ", r.vertices->cols(),
-                                                       " vertices and no faces; need at least ", N));
       nn::Rng rng(r.seed);
       for (Index k = 0; k < K; ++k)
         points.middleCols(static_cast<Index>(i) * NK + k * N, N) =

@@ -181,6 +181,7 @@ TEST_F(RiggerTest, BadMeshesAreInvalidArgumentNamingTheRequest) {
   mesh::Matrix3Xf collapsed = mesh::Matrix3Xf::Ones(3, 300);
   const mesh::Matrix3Xf few = a_->asset.vertices.leftCols(10);
   const mesh::Matrix3Xi none(3, 0);
+  const mesh::Matrix3Xi degenerate = mesh::Matrix3Xi::Zero(3, 5);  // every face (0, 0, 0)
   const struct {
     RigRequest request;
     const char* message;
@@ -190,6 +191,7 @@ TEST_F(RiggerTest, BadMeshesAreInvalidArgumentNamingTheRequest) {
       {RigRequest{&collapsed, &none, std::nullopt, 0}, "extent"},
       {RigRequest{&few, &none, std::nullopt, 0}, "no faces"},
       {RigRequest{nullptr, nullptr, std::nullopt, 0}, "no vertices"},
+      {RigRequest{&a_->asset.vertices, &degenerate, std::nullopt, 0}, "zero area"},
   };
   for (const auto& c : cases) {
     const RigRequest requests[] = {request(*a_), c.request};

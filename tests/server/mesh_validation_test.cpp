@@ -68,6 +68,23 @@ TEST(MeshValidationTest, RejectsBadArraysNamingTheField) {
   EXPECT_NE(message_of(v1::PredictRequest{}).find("neither file nor arrays"), std::string::npos);
 }
 
+// Meshes the rigger cannot rig are refused at admission, not by the worker after queueing:
+// every face of zero area, and an extent that overflows float.
+TEST(MeshValidationTest, RefusesWhatTheRiggerWouldRefuse) {
+  auto flat = tetrahedron();
+  for (int v = 0; v < 4; ++v) flat.mutable_mesh()->mutable_arrays()->set_vertices(3 * v + 2, 0.f);  // z = 0
+  for (int f : {0, 1, 2}) flat.mutable_mesh()->mutable_arrays()->set_faces(f, f == 0 ? 0 : 1);  // (0, 1, 1)
+  auto* faces = flat.mutable_mesh()->mutable_arrays()->mutable_faces();
+  faces->Clear();
+  for (int f : {0, 1, 1, 2, 2, 3}) faces->Add(f);  // two faces, each with a repeated vertex
+  EXPECT_NE(message_of(flat).find("faces has zero area"), std::string::npos) << message_of(flat);
+
+  auto huge = tetrahedron();
+  huge.mutable_mesh()->mutable_arrays()->set_vertices(0, -3e38f);
+  huge.mutable_mesh()->mutable_arrays()->set_vertices(3, 3e38f);
+  EXPECT_NE(message_of(huge).find("beyond float range"), std::string::npos) << message_of(huge);
+}
+
 TEST(MeshValidationTest, AMeshOverTheVertexLimitNamesTheLimit) {
   ServerConfig config;
   config.max_vertices = 3;
