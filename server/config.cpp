@@ -34,6 +34,8 @@ constexpr std::array kFields = {
     Field{"batch_delay_ms", &ServerConfig::batch_delay_ms, 0, 60'000},
     Field{"predict_timeout_ms", &ServerConfig::predict_timeout_ms, 1, 86'400'000},
     Field{"decode_threads", &ServerConfig::decode_threads, 1, 256},
+    Field{"decode_queue_depth", &ServerConfig::decode_queue_depth, 1, 1'000'000},
+    Field{"decode_queue_bytes", &ServerConfig::decode_queue_bytes, 1 << 16, kMax},
     Field{"lease_timeout_ms", &ServerConfig::lease_timeout_ms, 10, 86'400'000},
     Field{"heartbeat_interval_ms", &ServerConfig::heartbeat_interval_ms, 1, 86'400'000},
     Field{"max_attempts", &ServerConfig::max_attempts, 1, 1000},

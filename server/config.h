@@ -27,6 +27,10 @@ struct ServerConfig {
   std::int64_t batch_delay_ms = 10;               // the oldest request waits at most this for company
   std::int64_t predict_timeout_ms = 120'000;      // deadline of a Predict whose caller set none
   std::int64_t decode_threads = 2;
+  // Predicts received and not yet decoded (waiting for or in a decode thread), and their
+  // request bytes; more → RESOURCE_EXHAUSTED at once.  (queue_depth counts decoded ones.)
+  std::int64_t decode_queue_depth = 64;
+  std::int64_t decode_queue_bytes = 1ll << 30;
   // Jobs and workers.
   std::int64_t lease_timeout_ms = 15'000;
   std::int64_t heartbeat_interval_ms = 3'000;

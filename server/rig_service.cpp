@@ -8,7 +8,11 @@
 
 #include <spdlog/spdlog.h>
 
+#include <absl/strings/str_cat.h>
+
+#include <exception>
 #include <mutex>
+#include <new>
 
 namespace autorig::server {
 namespace v1 = ::autorig::v1;
@@ -88,9 +92,22 @@ grpc::ServerUnaryReactor* RigServiceImpl::Predict(grpc::CallbackServerContext* c
     return reactor;
   }
   spdlog::info("event=predict_received request={} peer={} bytes={}", request_id, context->peer(), request->ByteSizeLong());
-  ctx.decode_pool.post([ctx, pending, reactor, request, request_id] {
+  const auto request_bytes = static_cast<std::int64_t>(request->ByteSizeLong());
+  const bool posted = ctx.decode_pool.try_post([ctx, pending, reactor, request, request_id] {
     const TimePoint start = ctx.clock.now();
-    absl::StatusOr<DecodedPredict> decoded = decode_predict_request(*request, ctx.config);
+    // No exception leaves a decode thread (it would end the process): a stray one is this
+    // request's error.
+    absl::StatusOr<DecodedPredict> decoded = absl::InternalError("decoding the mesh failed");
+    try {
+      decoded = decode_predict_request(*request, ctx.config);
+    } catch (const std::bad_alloc&) {
+      decoded = absl::ResourceExhaustedError("decoding the mesh ran out of memory");
+    } catch (const std::exception& e) {
+      decoded = absl::InternalError(absl::StrCat("decoding the mesh failed: ", e.what()));
+    }
+    if (decoded.status().code() == absl::StatusCode::kInternal ||
+        decoded.status().code() == absl::StatusCode::kResourceExhausted)
+      spdlog::error("event=decode_failed request={} error=\"{}\"", request_id, std::string(decoded.status().message()));
     const bool cancelled = reactor->end_decoding();  // *request is not read after this
     if (cancelled) {
       pending->complete(grpc::Status::CANCELLED);
@@ -111,7 +128,16 @@ grpc::ServerUnaryReactor* RigServiceImpl::Predict(grpc::CallbackServerContext* c
       return;
     }
     if (absl::Status s = ctx.dispatcher.submit(pending); !s.ok()) pending->complete(to_grpc(s));
-  });
+  }, request_bytes);
+  if (!posted) {
+    reactor->end_decoding();
+    const auto [tasks, bytes] = ctx.decode_pool.load();
+    pending->complete(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                                   absl::StrCat("the decode queue is full (", tasks, " requests, ", bytes,
+                                                " bytes waiting; decode_queue_depth ", ctx.config.decode_queue_depth,
+                                                ", decode_queue_bytes ", ctx.config.decode_queue_bytes,
+                                                "); retry later")));
+  }
   return reactor;
 }
 

@@ -123,7 +123,8 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
   p->store->set_listener([raw](const std::string& job_id) { raw->on_job_changed(job_id); });
   if (absl::StatusOr<std::map<int, std::int64_t>> counts = p->store->count_by_state(); counts.ok())
     p->metrics.jobs_by_state(*counts);
-  p->decode_pool = std::make_unique<TaskPool>(static_cast<int>(config.decode_threads));
+  p->decode_pool = std::make_unique<TaskPool>(static_cast<int>(config.decode_threads), config.decode_queue_depth,
+                                              config.decode_queue_bytes);
 
   ServiceContext ctx{config,        *p->clock,       *p->ids,       *p->store,      *p->files,
                      *p->catalog,   *p->leases,      *p->workers,   *p->dispatcher, p->hub,

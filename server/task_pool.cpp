@@ -2,11 +2,12 @@
 
 namespace autorig::server {
 
-TaskPool::TaskPool(int threads) {
+TaskPool::TaskPool(int threads, std::int64_t max_tasks, std::int64_t max_bytes)
+    : max_tasks_(max_tasks), max_bytes_(max_bytes) {
   for (int i = 0; i < threads; ++i)
     threads_.emplace_back([this] {
       for (;;) {
-        std::function<void()> task;
+        Task task;
         {
           std::unique_lock lock(mu_);
           ready_.wait(lock, [&] { return stopping_ || !tasks_.empty(); });
@@ -14,19 +15,41 @@ TaskPool::TaskPool(int threads) {
           task = std::move(tasks_.front());
           tasks_.pop_front();
         }
-        task();
+        task.run();
+        std::lock_guard lock(mu_);
+        --tasks_in_;
+        bytes_in_ -= task.bytes;
       }
     });
 }
 
 TaskPool::~TaskPool() { stop(); }
 
+bool TaskPool::try_post(std::function<void()> task, std::int64_t bytes) {
+  {
+    std::lock_guard lock(mu_);
+    if (tasks_in_ >= max_tasks_) return false;
+    if (tasks_in_ > 0 && bytes_in_ + bytes > max_bytes_) return false;
+    ++tasks_in_;
+    bytes_in_ += bytes;
+    tasks_.push_back(Task{std::move(task), bytes});
+  }
+  ready_.notify_one();
+  return true;
+}
+
 void TaskPool::post(std::function<void()> task) {
   {
     std::lock_guard lock(mu_);
-    tasks_.push_back(std::move(task));
+    ++tasks_in_;
+    tasks_.push_back(Task{std::move(task), 0});
   }
   ready_.notify_one();
+}
+
+std::pair<std::int64_t, std::int64_t> TaskPool::load() const {
+  std::lock_guard lock(mu_);
+  return {tasks_in_, bytes_in_};
 }
 
 void TaskPool::stop() {

@@ -13,7 +13,8 @@ autorig_test(server_test unit
   server/mesh_validation_test.cpp
   server/model_catalog_test.cpp
   server/job_spec_test.cpp
-  server/ids_test.cpp)
+  server/ids_test.cpp
+  server/task_pool_test.cpp)
 target_link_libraries(server_test PRIVATE autorig_server autorig::proto)
 
 autorig_test(server_integration_test integration
