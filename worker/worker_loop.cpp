@@ -99,14 +99,31 @@ v1::CompletePredictRequest Coordinator::compute_batch(const v1::PredictBatch& ba
       spdlog::info("event=models_loaded worker={} key=\"{}\"", worker_id_, rigger_key(*blobs));
   }
   broadcast(CommandKind::kPredict, batch.SerializeAsString());
-  return *predict_.run(batch);
+  std::optional<v1::CompletePredictRequest> done = predict_.run(batch);  // rank 0: always set
+  if (done) return *std::move(done);
+  return failed_batch(batch, absl::InternalError("the batch's results did not reach rank 0"));
+}
+
+// Every item of the batch answered with `status` (the batch could not be computed).
+v1::CompletePredictRequest Coordinator::failed_batch(const v1::PredictBatch& batch, const absl::Status& status) {
+  spdlog::error("event=batch_failed worker={} batch={} error=\"{}\"", worker_id_, batch.batch_id(), status_text(status));
+  v1::CompletePredictRequest complete;
+  for (const v1::PredictItem& item : batch.items()) *complete.add_results() = error_result(item.request_id(), status);
+  complete.set_batch_id(batch.batch_id());
+  return complete;
 }
 
 void Coordinator::serve_batch(const v1::PredictBatch& batch) {
   const auto t0 = Clock::now();
   spdlog::info("event=batch_received worker={} batch={} items={} skeleton={} skin={}", worker_id_, batch.batch_id(),
                batch.items_size(), batch.skeleton_model_id(), batch.skin_model_id());
-  v1::CompletePredictRequest complete = compute_batch(batch);
+  // No exception ends the pool: it becomes every item's INTERNAL error.
+  v1::CompletePredictRequest complete;
+  try {
+    complete = compute_batch(batch);
+  } catch (const std::exception& e) {
+    complete = failed_batch(batch, absl::InternalError(absl::StrCat("computing the batch failed: ", e.what())));
+  }
   complete.set_worker_id(worker_id_);
   int errors = 0;
   for (const auto& r : complete.results()) errors += r.error_code() != 0;
