@@ -31,6 +31,9 @@ struct ServerConfig {
   // request bytes; more → RESOURCE_EXHAUSTED at once.  (queue_depth counts decoded ones.)
   std::int64_t decode_queue_depth = 64;
   std::int64_t decode_queue_bytes = 1ll << 30;
+  // WatchJob streams: per job, and in all.
+  std::int64_t max_watchers_per_job = 64;
+  std::int64_t max_watchers = 1024;
   // Jobs and workers.
   std::int64_t lease_timeout_ms = 15'000;
   std::int64_t heartbeat_interval_ms = 3'000;

@@ -4,16 +4,26 @@
 
 namespace autorig::server {
 
-void EventHub::subscribe(const std::string& job_id, JobSubscriber* subscriber) {
+void EventHub::set_limits(std::size_t max_per_job, std::size_t max_total) {
   std::lock_guard lock(mu_);
-  subscribers_[job_id].insert(subscriber);
+  max_per_job_ = max_per_job;
+  max_total_ = max_total;
+}
+
+bool EventHub::subscribe(const std::string& job_id, JobSubscriber* subscriber) {
+  std::lock_guard lock(mu_);
+  if (total_ >= max_total_) return false;
+  std::set<JobSubscriber*>& set = subscribers_[job_id];
+  if (set.size() >= max_per_job_) return false;
+  total_ += set.insert(subscriber).second ? 1 : 0;
+  return true;
 }
 
 void EventHub::unsubscribe(const std::string& job_id, JobSubscriber* subscriber) {
   std::lock_guard lock(mu_);
   auto it = subscribers_.find(job_id);
   if (it == subscribers_.end()) return;
-  it->second.erase(subscriber);
+  total_ -= it->second.erase(subscriber);
   if (it->second.empty()) subscribers_.erase(it);
 }
 

@@ -29,7 +29,12 @@ class JobSubscriber {
 
 class EventHub {
  public:
-  void subscribe(const std::string& job_id, JobSubscriber* subscriber);
+  // Bounded: each job's watchers and all of them (a WatchJob beyond → RESOURCE_EXHAUSTED).
+  explicit EventHub(std::size_t max_per_job = 64, std::size_t max_total = 1024)
+      : max_per_job_(max_per_job), max_total_(max_total) {}
+  void set_limits(std::size_t max_per_job, std::size_t max_total);
+  // False (and not subscribed) when the job or the hub has its maximum of subscribers.
+  bool subscribe(const std::string& job_id, JobSubscriber* subscriber);
   void unsubscribe(const std::string& job_id, JobSubscriber* subscriber);
   void notify(const std::string& job_id);
   // Tells every subscriber the server stops (streams end with UNAVAILABLE).
@@ -38,6 +43,7 @@ class EventHub {
 
  private:
   mutable std::mutex mu_;
+  std::size_t max_per_job_, max_total_, total_ = 0;
   std::map<std::string, std::set<JobSubscriber*>> subscribers_;
 };
 

@@ -6,6 +6,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <string>
 #include <utility>
 
 namespace autorig::server {
@@ -23,7 +24,13 @@ void WatchJobReactor::start() {
     finish(to_grpc(job.status()));
     return;
   }
-  ctx_.hub.subscribe(job_id_, this);
+  if (!ctx_.hub.subscribe(job_id_, this)) {
+    finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                        "too many WatchJob streams (max_watchers_per_job " +
+                            std::to_string(ctx_.config.max_watchers_per_job) + ", max_watchers " +
+                            std::to_string(ctx_.config.max_watchers) + "); poll GetJob or retry later"));
+    return;
+  }
   {
     std::lock_guard lock(mu_);
     subscribed_ = true;

@@ -293,7 +293,7 @@ int parse_enum(const json& j, const char* key, const char* const (&names)[N]) {
 absl::Status check_no_local_paths(const json& config, std::string_view what) {
   if (!config.is_object()) return absl::OkStatus();
   for (const char* key : {"skeleton_checkpoint", "init_checkpoint"})
-    if (config.contains(key))
+    if (const auto it = config.find(key); it != config.end() && !(it->is_string() && it->get<std::string>().empty()))
       return absl::InvalidArgumentError(absl::StrCat(std::string(what), ": ", key,
                                                      " names a file on the worker; a job's data and models come "
                                                      "from its dataset_id and the model catalog"));

@@ -33,7 +33,8 @@ nlohmann::json to_json(const TrainConfig& config);
 // A config from a job (config_json) must not name files on the worker: skeleton_checkpoint
 // and init_checkpoint would load any file the worker can read (another user's model, or
 // worse).  InvalidArgument "<what>: <key> names a file on the worker; …" for a config that
-// sets one.  (data.paths may stay: the worker replaces it with the job's dataset.)
+// sets one to a non-empty path.  (data.paths may stay: the worker replaces it with the job's
+// dataset.)
 absl::Status check_no_local_paths(const nlohmann::json& config, std::string_view what);
 
 struct StepReport {
