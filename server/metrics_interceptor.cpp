@@ -1,6 +1,9 @@
 #include "server/metrics_interceptor.h"
 
 #include <absl/status/status.h>
+#include <google/protobuf/descriptor.h>
+
+#include <set>
 #include <chrono>
 
 namespace autorig::server {
@@ -41,11 +44,23 @@ std::string status_code_name(grpc::StatusCode code) {
   return absl::StatusCodeToString(static_cast<absl::StatusCode>(code));
 }
 
+std::string method_label(std::string method) {
+  if (!method.empty() && method.front() == '/') method.erase(0, 1);
+  static const std::set<std::string> kOthers = {"grpc.health.v1.Health/Check", "grpc.health.v1.Health/Watch",
+                                                "grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo"};
+  if (kOthers.count(method) > 0) return method;
+  // Ours: any method of a service compiled in (autorig.v1.RigService, WorkerService).
+  const auto slash = method.find('/');
+  if (slash != std::string::npos && method.rfind("autorig.", 0) == 0) {
+    const auto* service = google::protobuf::DescriptorPool::generated_pool()->FindServiceByName(method.substr(0, slash));
+    if (service != nullptr && service->FindMethodByName(method.substr(slash + 1)) != nullptr) return method;
+  }
+  return "other";
+}
+
 grpc::experimental::Interceptor* MetricsInterceptorFactory::CreateServerInterceptor(
     grpc::experimental::ServerRpcInfo* info) {
-  std::string method = info->method() != nullptr ? info->method() : "";
-  if (!method.empty() && method.front() == '/') method.erase(0, 1);
-  return new MetricsInterceptor(metrics_, std::move(method));
+  return new MetricsInterceptor(metrics_, method_label(info->method() != nullptr ? info->method() : ""));
 }
 
 }  // namespace autorig::server

@@ -15,6 +15,11 @@ namespace autorig::server {
 
 std::string status_code_name(grpc::StatusCode code);
 
+// The `method` label of a call: "autorig.v1.RigService/Predict" for the methods this server
+// serves (and gRPC's health and reflection), "other" for any other name a client sends, so
+// clients cannot create unbounded metric series.
+std::string method_label(std::string method);
+
 class MetricsInterceptorFactory final : public grpc::experimental::ServerInterceptorFactoryInterface {
  public:
   explicit MetricsInterceptorFactory(ServerMetrics& metrics) : metrics_(metrics) {}

@@ -15,7 +15,8 @@ autorig_test(server_test unit
   server/job_spec_test.cpp
   server/ids_test.cpp
   server/task_pool_test.cpp
-  server/event_hub_test.cpp)
+  server/event_hub_test.cpp
+  server/metrics_label_test.cpp)
 target_link_libraries(server_test PRIVATE autorig_server autorig::proto)
 
 autorig_test(server_integration_test integration
