@@ -19,6 +19,9 @@ class PickleMachine {
       if (at_ >= in_.size()) return err("ends without STOP (truncated)");
       // Each opcode makes at most one node; object arrays in .npz files are small.
       if (out_.arena_.size() >= kMaxNodes) return err(str_cat("more than ", kMaxNodes, " values"));
+      // DUP, GET and MARK push without making a node, PUT stores one: bounded the same way.
+      if (stack_.size() + marks_.size() >= kMaxNodes) return err(str_cat("a stack deeper than ", kMaxNodes));
+      if (memo_.size() >= kMaxNodes) return err(str_cat("more than ", kMaxNodes, " memo entries"));
       const auto op = static_cast<unsigned char>(in_[at_++]);
       if (auto st = step(op); !st.ok()) return st;
       if (stopped_) return absl::OkStatus();

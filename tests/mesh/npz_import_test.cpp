@@ -139,5 +139,23 @@ TEST(PickleReader, RejectsWhatItDoesNotKnowAndNeverExecutes) {
   EXPECT_TRUE(Pickle::parse("]q\x00h\x00" "a."sv, "self").ok());
 }
 
+// Opcodes that push without making a node (MARK, DUP, GET) and PUT's memo are bounded like
+// the nodes: a few MB of them would otherwise grow the stacks by 8 bytes a byte.
+TEST(PickleReader, StacksAndMemoAreBounded) {
+  const auto expect_refused = [](const std::string& text, const char* what, const char* needle) {
+    const auto p = Pickle::parse(text, what);
+    ASSERT_FALSE(p.ok()) << what;
+    EXPECT_NE(std::string(p.status().message()).find(needle), std::string::npos) << p.status();
+  };
+  expect_refused(std::string(std::size_t{3} << 20, '('), "marks", "a stack deeper than");
+  expect_refused("N" + std::string(std::size_t{3} << 20, '2'), "dups", "a stack deeper than");
+  std::string puts = "N";
+  for (std::uint32_t k = 0; k < (3u << 20) / 2; ++k) {
+    puts += 'r';  // LONG_BINPUT k: a memo entry, no push
+    for (int b = 0; b < 4; ++b) puts += static_cast<char>((k >> (8 * b)) & 0xff);
+  }
+  expect_refused(puts, "memo", "memo entries");
+}
+
 }  // namespace
 }  // namespace autorig::mesh
