@@ -113,22 +113,21 @@ std::vector<std::string> list_mesh_files(const std::string& dir, std::vector<std
   return meshes;
 }
 
-std::string result_stem(const std::string& file_name, std::vector<std::string>& taken) {
+std::string result_stem(const std::string& file_name, TakenStems& taken) {
   std::string stem = fs::path(file_name).stem().string();
   std::replace(stem.begin(), stem.end(), '\\', '_');
   std::replace(stem.begin(), stem.end(), '\0', '_');
   if (stem.empty() || stem == "." || stem == ".." || !io::check_zip_member_name(stem).ok()) stem = "mesh";
   // "a.glb" and "a.vrm": the second is "a.vrm" (its whole name), then numbered.
   std::string candidate = stem;
-  if (std::find(taken.begin(), taken.end(), candidate) != taken.end()) {
+  if (taken.names.count(candidate) > 0) {
     candidate = file_name;
     std::replace(candidate.begin(), candidate.end(), '\\', '_');
-    for (int n = 2; std::find(taken.begin(), taken.end(), candidate) != taken.end() ||
-                    !io::check_zip_member_name(candidate).ok();
-         ++n)
-      candidate = absl::StrCat(stem, "-", n);
+    int& n = taken.next_number.try_emplace(stem, 2).first->second;
+    while (taken.names.count(candidate) > 0 || !io::check_zip_member_name(candidate).ok())
+      candidate = absl::StrCat(stem, "-", n++);
   }
-  taken.push_back(candidate);
+  taken.names.insert(candidate);
   return candidate;
 }
 
@@ -201,7 +200,7 @@ void run_batch_predict(const v1::JobLease& lease, const BatchPredictOptions& opt
                              "); ", skipped.size(), " other file(s)"));
   }
   std::vector<MeshOutcome> outcomes(files.size());
-  std::vector<std::string> stems;
+  TakenStems stems;
   for (std::size_t i = 0; i < files.size(); ++i) {
     outcomes[i].file = files[i];
     outcomes[i].stem = result_stem(files[i], stems);

@@ -34,6 +34,8 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <unordered_map>
+#include <unordered_set>
 #include <vector>
 
 namespace autorig::worker {
@@ -65,8 +67,15 @@ struct BatchJobContext {
 // dataset is unpacked flat).
 std::vector<std::string> list_mesh_files(const std::string& dir, std::vector<std::string>* skipped = nullptr);
 
+// The result names given so far: hashed, with the next number to try per stem, so naming n
+// files of one stem costs O(n), not O(n²) finds in a list.
+struct TakenStems {
+  std::unordered_set<std::string> names;
+  std::unordered_map<std::string, int> next_number;  // stem → the next "-N" to try
+};
+
 // A member-name-safe directory name for a mesh file, unique among `taken` (added to it).
-std::string result_stem(const std::string& file_name, std::vector<std::string>& taken);
+std::string result_stem(const std::string& file_name, TakenStems& taken);
 
 // The whole lease, through FinishJob (or silence: lease lost, shutdown).
 void run_batch_predict(const v1::JobLease& lease, const BatchPredictOptions& options, BatchJobContext& ctx);

@@ -319,13 +319,20 @@ TEST_F(BatchPredictJobTest, ALeaseWithoutModelsFails) {
 }
 
 TEST(ResultStem, UniqueAndSafeForTheArchive) {
-  std::vector<std::string> taken;
+  TakenStems taken;
   EXPECT_EQ(result_stem("hero.glb", taken), "hero");
   EXPECT_EQ(result_stem("hero.vrm", taken), "hero.vrm");
   EXPECT_EQ(result_stem("hero.vrm", taken), "hero-2");
+  EXPECT_EQ(result_stem("hero-3.glb", taken), "hero-3");
+  EXPECT_EQ(result_stem("hero.vrm", taken), "hero-4") << "hero-3 is taken";
   EXPECT_EQ(result_stem("back\\slash.obj", taken), "back_slash");
   EXPECT_EQ(result_stem("...obj", taken), "mesh");
-  for (const std::string& s : taken) EXPECT_TRUE(io::check_zip_member_name(s).ok()) << s;
+  for (const std::string& s : taken.names) EXPECT_TRUE(io::check_zip_member_name(s).ok()) << s;
+  // 100,000 files of one stem: linear (a list and a count from 2 each time took minutes).
+  TakenStems many;
+  for (int i = 0; i < 100'000; ++i) result_stem("a.glb", many);
+  EXPECT_EQ(many.names.size(), 100'000u);
+  EXPECT_EQ(result_stem("a.glb", many), "a-100000") << "a, a.glb, a-2 … a-99999, then this";
 }
 
 }  // namespace
