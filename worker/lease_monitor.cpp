@@ -25,8 +25,33 @@ void LeaseMonitor::set_worker_id(const std::string& worker_id) {
 void LeaseMonitor::set_lease(const std::string& lease_id) {
   std::lock_guard lock(mu_);
   lease_id_ = lease_id;
+  last_progress_ = Clock::now();
+  stalled_ = false;
   cancel_.store(false);
   lost_.store(false);
+}
+
+void LeaseMonitor::note_progress() {
+  std::lock_guard lock(mu_);
+  last_progress_ = Clock::now();
+}
+
+v1::HeartbeatRequest LeaseMonitor::next_request(Clock::time_point now) {
+  v1::HeartbeatRequest request;
+  std::lock_guard lock(mu_);
+  request.set_worker_id(worker_id_);
+  if (lease_id_.empty()) return request;
+  if (stall_timeout_.count() > 0 && now - last_progress_ > stall_timeout_) {
+    if (!stalled_) {
+      stalled_ = true;
+      lost_.store(true);
+      spdlog::warn("event=lease_stalled worker={} lease={} no_progress_ms={} action=released", worker_id_, lease_id_,
+                   std::chrono::duration_cast<std::chrono::milliseconds>(now - last_progress_).count());
+    }
+    return request;  // not renewed: the server's lease timeout gives the job to another pool
+  }
+  request.add_lease_ids(lease_id_);
+  return request;
 }
 
 void LeaseMonitor::loop() {
@@ -34,14 +59,8 @@ void LeaseMonitor::loop() {
 }
 
 void LeaseMonitor::beat() {
-  v1::HeartbeatRequest request;
-  std::string lease;
-  {
-    std::lock_guard lock(mu_);
-    request.set_worker_id(worker_id_);
-    lease = lease_id_;
-    if (!lease.empty()) request.add_lease_ids(lease);
-  }
+  const v1::HeartbeatRequest request = next_request(Clock::now());
+  const std::string lease = request.lease_ids_size() > 0 ? request.lease_ids(0) : "";
   grpc::ClientContext context;
   link_.prepare(context, std::max(interval_, std::chrono::milliseconds(1000)));
   v1::HeartbeatResponse response;

@@ -145,6 +145,7 @@ int main(int argc, char** argv) {
       co.registration.set_version(AUTORIG_VERSION);
       co.pull_wait = std::chrono::milliseconds(options->pull_wait_ms);
       co.heartbeat_override = std::chrono::milliseconds(options->heartbeat_ms);
+      co.stall_timeout = std::chrono::milliseconds(options->stall_timeout_ms);
       co.batch.cache_dir = options->cache_dir;  // batch-prediction jobs: jobs/<job>/<lease>/
       co.batch.unpack.max_total_bytes = options->max_dataset_bytes;
       coordinator_owner =

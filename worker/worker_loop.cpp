@@ -9,6 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <functional>
 
 namespace autorig::worker {
 namespace {
@@ -18,16 +19,22 @@ constexpr auto kForever = std::chrono::hours(24 * 365);
 
 class GrpcJobSink final : public JobSink {
  public:
-  GrpcJobSink(ServerLink& link, ArtifactClient& artifacts, const StopFlag& stop, std::chrono::milliseconds patience)
-      : link_(link), artifacts_(artifacts), stop_(stop), patience_(patience) {}
+  // `progress`: called after every successful call (the lease's watchdog, LeaseMonitor).
+  GrpcJobSink(ServerLink& link, ArtifactClient& artifacts, const StopFlag& stop, std::chrono::milliseconds patience,
+              std::function<void()> progress)
+      : link_(link), artifacts_(artifacts), stop_(stop), patience_(patience), progress_(std::move(progress)) {}
   absl::Status report(const v1::ReportJobEventsRequest& request) override {
     v1::ReportJobEventsResponse response;
-    return link_.with_retry("ReportJobEvents", stop_, patience_, [&](grpc::ClientContext& c) {
+    absl::Status status = link_.with_retry("ReportJobEvents", stop_, patience_, [&](grpc::ClientContext& c) {
       return link_.stub().ReportJobEvents(&c, request, &response);
     });
+    if (status.ok()) progress_();
+    return status;
   }
   absl::StatusOr<v1::Artifact> upload(const v1::JobArtifactHeader& header, const std::string& path) override {
-    return artifacts_.upload(header, path);
+    absl::StatusOr<v1::Artifact> artifact = artifacts_.upload(header, path);
+    if (artifact.ok()) progress_();
+    return artifact;
   }
 
  private:
@@ -35,6 +42,7 @@ class GrpcJobSink final : public JobSink {
   ArtifactClient& artifacts_;
   const StopFlag& stop_;
   std::chrono::milliseconds patience_;
+  std::function<void()> progress_;
 };
 
 }  // namespace
@@ -68,7 +76,7 @@ absl::Status Coordinator::register_pool() {
                       ? options_.heartbeat_override
                       : std::chrono::milliseconds(std::max<std::uint32_t>(response.heartbeat_interval_ms(), 100));
   if (!monitor_) {
-    monitor_ = std::make_unique<LeaseMonitor>(link_, interval);
+    monitor_ = std::make_unique<LeaseMonitor>(link_, interval, options_.stall_timeout);
     monitor_->start(worker_id_);
   } else {
     monitor_->set_worker_id(worker_id_);
@@ -177,7 +185,9 @@ int Coordinator::run() {
                   static_cast<int>(registered.code()), status_text(registered));
     exit_code = 2;
   }
-  GrpcJobSink sink(link_, artifacts_, stop_, std::chrono::minutes(2));
+  GrpcJobSink sink(link_, artifacts_, stop_, std::chrono::minutes(2), [this] {
+    if (monitor_) monitor_->note_progress();
+  });
   while (registered.ok() && !stop_.requested()) {
     v1::PullWorkRequest request;
     request.set_worker_id(worker_id_);

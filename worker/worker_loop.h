@@ -34,6 +34,7 @@ struct CoordinatorOptions {
   v1::RegisterRequest registration;  // hostname, ranks, threads_per_rank, version
   std::chrono::milliseconds pull_wait{20'000};
   std::chrono::milliseconds heartbeat_override{0};  // 0 = the server's interval
+  std::chrono::milliseconds stall_timeout{600'000};  // a job silent this long gives its lease up (0 = never)
   BatchPredictOptions batch;  // cache_dir, limits; max_batch_size comes from Register
 };
 

@@ -26,6 +26,8 @@ std::string worker_usage() {
          "                        joints averaged, K times the network work (default 4)\n"
          "  --pull-wait-ms MS     long-poll wait (default 20000)\n"
          "  --heartbeat-ms MS     heartbeat interval (default: the server's)\n"
+         "  --stall-timeout-ms MS a job that reports nothing this long gives its lease up, so the\n"
+         "                        server requeues it (default 600000; 0 = never)\n"
          "  --max-message-bytes N gRPC message limit (default 268435456)\n"
          "  --max-dataset-bytes N unpacked dataset limit (default 8 GiB)\n"
          "  --log-level L         trace|debug|info|warn|error (default info)\n";
@@ -82,6 +84,7 @@ absl::StatusOr<WorkerOptions> parse_worker_options(const std::vector<std::string
         s = absl::InvalidArgumentError(absl::StrCat(a, ": at most ", kMaxClouds, " clouds"));
     } else if (a == "--pull-wait-ms") s = number(&o.pull_wait_ms, 0);
     else if (a == "--heartbeat-ms") s = number(&o.heartbeat_ms, 0);
+    else if (a == "--stall-timeout-ms") s = number(&o.stall_timeout_ms, 0);
     else if (a == "--max-message-bytes") s = number(&o.max_message_bytes, 1024);
     else if (a == "--max-dataset-bytes") s = number(&o.max_dataset_bytes, 1);
     else if (a == "--log-level") o.log_level = v;

@@ -27,6 +27,7 @@ struct WorkerOptions {
   int clouds = predict::RiggerOptions{}.clouds;  // --clouds K, 1..kMaxClouds
   std::int64_t pull_wait_ms = 20'000;      // --pull-wait-ms (the server caps it at 30 s)
   std::int64_t heartbeat_ms = 0;           // --heartbeat-ms; 0 = the server's interval
+  std::int64_t stall_timeout_ms = 600'000; // --stall-timeout-ms: a job silent this long gives its lease up; 0 = never
   int max_message_bytes = 256 << 20;       // --max-message-bytes
   std::uint64_t max_dataset_bytes = 8ull << 30;  // --max-dataset-bytes (unpacked)
   std::string log_level = "info";          // --log-level trace|debug|info|warn|error

@@ -11,6 +11,7 @@
 #include "worker/command.h"
 #include "worker/complete_split.h"
 #include "worker/job_observer.h"
+#include "worker/lease_monitor.h"
 #include "worker/model_cache.h"
 #include "worker/predict_response.h"
 #include "worker/predict_runner.h"
@@ -683,6 +684,33 @@ TEST(ServerLink, ASizeRefusalIsNotRetried) {
   EXPECT_FALSE(is_transient(absl::ResourceExhaustedError("Received message larger than max (70000000 vs. 67108864)")));
   EXPECT_TRUE(is_transient(absl::UnavailableError("connection refused")));
   EXPECT_FALSE(is_transient(absl::InvalidArgumentError("bad")));
+}
+
+// The progress watchdog: a lease with no progress for the stall timeout is no longer
+// renewed and is marked lost; progress (or a new lease) keeps it.
+TEST(LeaseMonitor, AStalledLeaseIsGivenUp) {
+  LinkOptions link_options;
+  link_options.address = "127.0.0.1:1";  // never called: next_request only builds the beat
+  auto link = ServerLink::connect(link_options);
+  ASSERT_TRUE(link.ok()) << link.status();
+  LeaseMonitor monitor(**link, std::chrono::milliseconds(1000), std::chrono::milliseconds(60'000));
+  monitor.set_worker_id("worker-1");
+  monitor.set_lease("lease-1");
+  const auto now = LeaseMonitor::Clock::now();
+  EXPECT_EQ(monitor.next_request(now + std::chrono::seconds(59)).lease_ids_size(), 1);
+  monitor.note_progress();
+  EXPECT_EQ(monitor.next_request(LeaseMonitor::Clock::now() + std::chrono::seconds(59)).lease_ids_size(), 1);
+  EXPECT_FALSE(monitor.lost());
+  const v1::HeartbeatRequest stalled = monitor.next_request(LeaseMonitor::Clock::now() + std::chrono::seconds(61));
+  EXPECT_EQ(stalled.worker_id(), "worker-1") << "the pool still beats";
+  EXPECT_EQ(stalled.lease_ids_size(), 0) << "but no longer renews the stalled lease";
+  EXPECT_TRUE(monitor.lost());
+  monitor.set_lease("lease-2");
+  EXPECT_FALSE(monitor.lost());
+  EXPECT_EQ(monitor.next_request(LeaseMonitor::Clock::now()).lease_ids(0), "lease-2");
+  LeaseMonitor no_watchdog(**link, std::chrono::milliseconds(1000));
+  no_watchdog.set_lease("lease-3");
+  EXPECT_EQ(no_watchdog.next_request(LeaseMonitor::Clock::now() + std::chrono::hours(48)).lease_ids_size(), 1);
 }
 
 TEST(WorkerOptions, DefaultsFlagsAndErrors) {
