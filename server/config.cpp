@@ -41,6 +41,7 @@ constexpr std::array kFields = {
     Field{"lease_timeout_ms", &ServerConfig::lease_timeout_ms, 10, 86'400'000},
     Field{"heartbeat_interval_ms", &ServerConfig::heartbeat_interval_ms, 1, 86'400'000},
     Field{"max_attempts", &ServerConfig::max_attempts, 1, 1000},
+    Field{"max_job_runtime_ms", &ServerConfig::max_job_runtime_ms, 0, kMax},
     Field{"max_pull_wait_ms", &ServerConfig::max_pull_wait_ms, 0, 30'000},
     Field{"max_upload_bytes", &ServerConfig::max_upload_bytes, 1, kMax},
     Field{"chunk_bytes", &ServerConfig::chunk_bytes, 1024, 1ll << 30},

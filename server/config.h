@@ -38,6 +38,7 @@ struct ServerConfig {
   std::int64_t lease_timeout_ms = 15'000;
   std::int64_t heartbeat_interval_ms = 3'000;
   std::int64_t max_attempts = 3;
+  std::int64_t max_job_runtime_ms = 0;            // a lease held longer is cancelled (0 = no limit)
   std::int64_t max_pull_wait_ms = 30'000;
   // Artifacts.
   std::int64_t max_upload_bytes = 4ll << 30;

@@ -4,12 +4,13 @@
 
 #include "server/log_format.h"
 
+#include <absl/strings/str_cat.h>
 #include <spdlog/spdlog.h>
 
 namespace autorig::server {
 
-LeaseManager::LeaseManager(JobStore& store, const Clock& clock, Duration lease_timeout)
-    : store_(store), clock_(clock), lease_timeout_(lease_timeout) {}
+LeaseManager::LeaseManager(JobStore& store, const Clock& clock, Duration lease_timeout, Duration max_runtime)
+    : store_(store), clock_(clock), lease_timeout_(lease_timeout), max_runtime_(max_runtime) {}
 
 absl::Status LeaseManager::recover() {
   AR_ASSIGN_OR_RETURN(std::vector<LeaseInfo> leases, store_.running_leases());
@@ -17,6 +18,7 @@ absl::Status LeaseManager::recover() {
   std::lock_guard lock(mu_);
   for (const LeaseInfo& lease : leases) {
     expiry_[lease.lease_id] = expires;
+    granted_[lease.lease_id] = clock_.now();  // the limit restarts with the server
     spdlog::info("event=lease_recovered job={} lease={} worker={}", lease.job_id, lease.lease_id, lease.worker_id);
   }
   return absl::OkStatus();
@@ -27,6 +29,7 @@ absl::StatusOr<std::optional<LeaseGrant>> LeaseManager::grant_next(const std::st
   if (grant) {
     std::lock_guard lock(mu_);
     expiry_[grant->lease_id] = clock_.now() + lease_timeout_;
+    granted_[grant->lease_id] = clock_.now();
   }
   return grant;
 }
@@ -39,11 +42,24 @@ autorig::v1::HeartbeatResponse LeaseManager::heartbeat(const autorig::v1::Heartb
       response.add_lost_lease_ids(lease_id);
       std::lock_guard lock(mu_);
       expiry_.erase(lease_id);
+      granted_.erase(lease_id);
       continue;
     }
+    bool over_time = false;
     {
       std::lock_guard lock(mu_);
       expiry_[lease_id] = clock_.now() + lease_timeout_;
+      const auto g = granted_.try_emplace(lease_id, clock_.now()).first;
+      over_time = max_runtime_ > Duration::zero() && clock_.now() - g->second > max_runtime_;
+    }
+    if (over_time && !lease->cancel_requested) {
+      const std::string reason = absl::StrCat("ran longer than max_job_runtime_ms ",
+                                              std::chrono::duration_cast<std::chrono::milliseconds>(max_runtime_).count());
+      if (absl::StatusOr<autorig::v1::Job> job = store_.cancel(lease->job_id, reason); job.ok()) {
+        spdlog::warn("event=job_over_time job={} lease={} max_runtime_ms={}", lease->job_id, lease_id,
+                     std::chrono::duration_cast<std::chrono::milliseconds>(max_runtime_).count());
+        lease->cancel_requested = true;
+      }
     }
     if (lease->cancel_requested) response.add_cancel_lease_ids(lease_id);
   }
@@ -58,6 +74,7 @@ std::vector<autorig::v1::Job> LeaseManager::sweep() {
     for (auto it = expiry_.begin(); it != expiry_.end();) {
       if (it->second <= now) {
         expired.push_back(it->first);
+        granted_.erase(it->first);
         it = expiry_.erase(it);
       } else {
         ++it;
@@ -87,6 +104,7 @@ absl::StatusOr<autorig::v1::Job> LeaseManager::lose(const std::string& lease_id,
 void LeaseManager::release(const std::string& lease_id) {
   std::lock_guard lock(mu_);
   expiry_.erase(lease_id);
+  granted_.erase(lease_id);
 }
 
 std::size_t LeaseManager::active() const {

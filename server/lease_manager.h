@@ -3,6 +3,9 @@
 // for lease_timeout is lost and its job requeued (or failed at max_attempts, or cancelled
 // when a cancel was pending) by sweep().  After a restart every RUNNING job's lease gets a
 // fresh lease_timeout (recover()), so a pool that is still alive keeps its job.
+// A lease held longer than max_runtime (0 = no limit) is cancelled (the job's cancel flag,
+// reason "ran longer than …"): the pool checkpoints and finishes it CANCELLED, so a job that
+// keeps reporting but never ends does not hold a pool forever.
 #pragma once
 
 #include "server/clock.h"
@@ -20,7 +23,7 @@ namespace autorig::server {
 
 class LeaseManager {
  public:
-  LeaseManager(JobStore& store, const Clock& clock, Duration lease_timeout);
+  LeaseManager(JobStore& store, const Clock& clock, Duration lease_timeout, Duration max_runtime = Duration::zero());
 
   absl::Status recover();
   absl::StatusOr<std::optional<LeaseGrant>> grant_next(const std::string& worker_id);
@@ -37,9 +40,10 @@ class LeaseManager {
  private:
   JobStore& store_;
   const Clock& clock_;
-  Duration lease_timeout_;
+  Duration lease_timeout_, max_runtime_;
   mutable std::mutex mu_;
   std::map<std::string, TimePoint> expiry_;  // lease id → when it is lost
+  std::map<std::string, TimePoint> granted_;  // lease id → when granted (or recovered)
 };
 
 }  // namespace autorig::server

@@ -115,7 +115,8 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
   AR_ASSIGN_OR_RETURN(p->store, JobStore::open(options.data_dir / "autorig.db", *p->clock, *p->ids));
   p->catalog = std::make_unique<ModelCatalog>(*p->store, *p->files, *p->ids);
   AR_RETURN_IF_ERROR(p->catalog->load(options.models_dir));
-  p->leases = std::make_unique<LeaseManager>(*p->store, *p->clock, Millis(config.lease_timeout_ms));
+  p->leases = std::make_unique<LeaseManager>(*p->store, *p->clock, Millis(config.lease_timeout_ms),
+                                             Millis(config.max_job_runtime_ms));
   AR_RETURN_IF_ERROR(p->leases->recover());
   p->workers = std::make_unique<WorkerRegistry>(*p->clock, *p->ids, Millis(config.lease_timeout_ms));
   p->dispatcher = std::make_unique<WorkDispatcher>(config, *p->clock, *p->ids, *p->leases, *p->workers, *p->catalog,

@@ -158,6 +158,22 @@ TEST_F(LeaseManagerTest, CancelIsDeliveredByHeartbeatAndALostCancelledLeaseEndsC
   EXPECT_EQ(lost[0].state(), v1::JOB_STATE_CANCELLED);
 }
 
+// A job that keeps its pool beating but never ends is cancelled at max_job_runtime_ms.
+TEST_F(LeaseManagerTest, ALeaseHeldPastTheRuntimeLimitIsCancelled) {
+  leases_ = std::make_unique<LeaseManager>(*store_, clock_, kTimeout, milliseconds(3000));
+  const LeaseGrant g = grant("w");
+  for (int i = 0; i < 3; ++i) {
+    clock_.advance(milliseconds(900));
+    EXPECT_EQ(beat(g.lease_id).cancel_lease_ids_size(), 0) << "within the limit, beat " << i;
+  }
+  clock_.advance(milliseconds(900));  // 3.6 s held
+  const v1::HeartbeatResponse over = beat(g.lease_id);
+  ASSERT_EQ(over.cancel_lease_ids_size(), 1);
+  EXPECT_EQ(over.cancel_lease_ids(0), g.lease_id);
+  EXPECT_EQ(store_->get(job_id_)->state(), v1::JOB_STATE_RUNNING) << "the pool checkpoints and finishes it";
+  EXPECT_EQ(beat(g.lease_id).cancel_lease_ids_size(), 1) << "and is told again until it does";
+}
+
 TEST_F(LeaseManagerTest, RecoverGivesRunningLeasesAFreshTimeoutAfterARestart) {
   const LeaseGrant g = grant("w");
   clock_.advance(milliseconds(900));
