@@ -32,6 +32,7 @@ set(autorig_import_sources
 target_sources(autorig_core PRIVATE ${autorig_import_sources})
 # The same list, absolute, for tests/fuzz/fuzz.cmake (its parser-only library).
 list(TRANSFORM autorig_import_sources PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
-set_property(GLOBAL PROPERTY AUTORIG_IMPORT_SOURCES ${autorig_import_sources} ${CMAKE_CURRENT_SOURCE_DIR}/io/npy.cpp)
+set_property(GLOBAL PROPERTY AUTORIG_IMPORT_SOURCES ${autorig_import_sources} ${CMAKE_CURRENT_SOURCE_DIR}/io/npy.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/io/bounded_json.cpp)
 target_link_libraries(autorig_core PRIVATE
   TinyGLTF::TinyGLTF meshoptimizer::meshoptimizer draco::draco assimp::assimp)
