@@ -18,7 +18,9 @@ std::string usage() {
       "usage: rig-server --data DIR [--listen HOST:PORT] [--metrics HOST:PORT] [--tokens FILE]\n"
       "                  [--worker-tokens FILE] [--tls-cert FILE --tls-key FILE] [--config FILE]\n"
       "                  [--models-dir DIR] [--port-file FILE] [--metrics-port-file FILE]\n"
-      "                  [--log-level trace|debug|info|warn|error] [--seed N] [--<limit> N ...]\n"
+      "                  [--log-level trace|debug|info|warn|error] [--seed N] [--allow-open] [--<limit> N ...]\n"
+      "  --allow-open: serve without tokens on a non-loopback address (anyone who reaches it can\n"
+      "                drive the workers)\n"
       "limits (defaults; docs/server.md):\n";
   const ServerConfig defaults;
   for (const std::string& key : config_keys())
@@ -35,6 +37,10 @@ absl::StatusOr<ServerOptions> parse_command_line(const std::vector<std::string>&
   for (std::size_t i = 0; i < args.size(); ++i) {
     std::string flag = args[i];
     if (flag == "--help" || flag == "-h") return absl::NotFoundError(usage());
+    if (flag == "--allow-open") {
+      options.allow_open = true;
+      continue;
+    }
     if (flag.rfind("--", 0) != 0) return absl::InvalidArgumentError(absl::StrCat("unexpected argument '", flag, "'"));
     std::string value;
     if (const auto eq = flag.find('='); eq != std::string::npos) {

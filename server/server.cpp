@@ -33,6 +33,14 @@ absl::StatusOr<std::string> read_text(const std::string& path) {
   return text.str();
 }
 
+// "127.0.0.1:50051", "localhost:0", "[::1]:50051", a unix socket: reachable from this host only.
+bool is_loopback_address(const std::string& listen) {
+  if (listen.rfind("unix:", 0) == 0) return true;
+  const std::size_t colon = listen.rfind(':');
+  const std::string host = colon == std::string::npos ? listen : listen.substr(0, colon);
+  return host == "localhost" || host == "[::1]" || host.rfind("127.", 0) == 0;
+}
+
 // Written to a temporary name and renamed, so a reader never sees a half-written port.
 absl::Status write_port_file(const std::string& path, int port) {
   if (path.empty()) return absl::OkStatus();
@@ -101,6 +109,10 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
   }
   // A studio's token must not drive WorkerService (a worker reads every caller's meshes and
   // answers for them): with --tokens, the workers' credential is a separate file.
+  if (options.tokens_file.empty() && !options.allow_open && !is_loopback_address(options.listen))
+    return absl::InvalidArgumentError(absl::StrCat(
+        "listening on ", options.listen, " without --tokens: anyone who reaches it could drive the workers; give "
+        "--tokens and --worker-tokens, listen on loopback, or pass --allow-open"));
   if (!options.tokens_file.empty() && options.worker_tokens_file.empty())
     return absl::InvalidArgumentError(
         "--tokens needs --worker-tokens FILE too: studio tokens do not authenticate workers");

@@ -21,6 +21,9 @@ struct ServerOptions {
   std::string port_file, metrics_port_file; // written with the chosen port once listening
   std::string log_level = "info";
   std::uint64_t seed = 0;                   // ids; 0 = from the OS
+  // Without tokens anyone who reaches the port can drive the workers (read every caller's
+  // meshes, answer for them): a tokenless server listens on loopback only, unless this is set.
+  bool allow_open = false;
   ServerConfig config;
 };
 

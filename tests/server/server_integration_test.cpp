@@ -411,6 +411,18 @@ TEST_F(ServerIntegrationTest, StudioTokensDoNotDriveWorkerService) {
   auto refused = RigServer::start(options);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.status().message().find("--tokens needs --worker-tokens"), std::string::npos) << refused.status();
+
+  // Without tokens, only on loopback unless --allow-open says so.
+  ServerOptions open;
+  open.listen = "0.0.0.0:0";
+  open.data_dir = dir_.path() / "open-data";
+  auto exposed = RigServer::start(open);
+  ASSERT_FALSE(exposed.ok());
+  EXPECT_NE(exposed.status().message().find("without --tokens"), std::string::npos) << exposed.status();
+  open.allow_open = true;
+  auto allowed = RigServer::start(open);
+  ASSERT_TRUE(allowed.ok()) << allowed.status();
+  (*allowed)->shutdown();
 }
 
 TEST_F(ServerIntegrationTest, StateChangingCallsNeedAToken) {
