@@ -9,9 +9,7 @@
 
 #include <absl/strings/str_cat.h>
 
-#include <algorithm>
 #include <cmath>
-#include <limits>
 
 namespace autorig::server {
 namespace v1 = ::autorig::v1;
@@ -43,27 +41,19 @@ void copy_asset(const mesh::RiggedAsset& asset, v1::MeshArrays& mesh) {
 absl::Status validate_mesh_arrays(const v1::MeshArrays& mesh, const ServerConfig& config, const std::string& field) {
   if (mesh.vertices_size() % 3 != 0)
     return invalid(field + ".vertices", absl::StrCat(mesh.vertices_size(), " floats is not a multiple of 3"));
-  const std::int64_t vertex_count = mesh.vertices_size() / 3;
-  if (vertex_count == 0) return invalid(field + ".vertices", "the mesh has no vertices");
-  if (vertex_count > config.max_vertices)
-    return invalid(field + ".vertices", absl::StrCat(vertex_count, " vertices exceed the server's limit of ",
-                                                     config.max_vertices, " (max_vertices)"));
   if (mesh.faces_size() % 3 != 0)
     return invalid(field + ".faces", absl::StrCat(mesh.faces_size(), " indices is not a multiple of 3"));
-  const std::int64_t face_count = mesh.faces_size() / 3;
-  if (face_count > config.max_faces)
-    return invalid(field + ".faces",
-                   absl::StrCat(face_count, " faces exceed the server's limit of ", config.max_faces, " (max_faces)"));
-  // The geometry by the rigger's own rule (core/predict/rig_input.h), so what is admitted
-  // is what the worker can rig.
+  const std::int64_t vertex_count = mesh.vertices_size() / 3, face_count = mesh.faces_size() / 3;
+  // Counts and geometry by the rigger's own rule (core/predict/rig_input.h), so what is
+  // admitted is what the worker can rig.
   const Eigen::Map<const mesh::Matrix3Xf> vertices(mesh.vertices().data(), 3, vertex_count);
   const Eigen::Map<const mesh::Matrix3Xi> faces(mesh.faces().data(), 3, face_count);
   const predict::RigInputLimits limits{.max_vertices = config.max_vertices,
                                        .max_faces = config.max_faces,
                                        .sample_points = config.sample_points};
-  if (absl::Status st = predict::check_rig_vertices(vertices, limits); !st.ok())
-    return invalid(field + ".vertices", std::string(st.message()));
-  if (absl::Status st = predict::check_rig_faces(vertices, faces, limits); !st.ok())
+  const absl::StatusOr<mesh::Normalization> frame = predict::check_rig_vertices(vertices, limits);
+  if (!frame.ok()) return invalid(field + ".vertices", std::string(frame.status().message()));
+  if (absl::Status st = predict::check_rig_faces(vertices, faces, *frame, limits); !st.ok())
     return invalid(field + ".faces", std::string(st.message()));
   return absl::OkStatus();
 }

@@ -1,7 +1,5 @@
 #include "core/predict/rig_input.h"
 
-#include "core/mesh/normalize.h"
-
 #include <absl/strings/str_cat.h>
 #include <Eigen/Geometry>
 
@@ -19,23 +17,24 @@ absl::Status bad(const Parts&... parts) {
 
 }  // namespace
 
-absl::Status check_rig_vertices(const Eigen::Ref<const mesh::Matrix3Xf>& vertices, const RigInputLimits& limits) {
+absl::StatusOr<mesh::Normalization> check_rig_vertices(const Eigen::Ref<const mesh::Matrix3Xf>& vertices,
+                                                       const RigInputLimits& limits) {
   const std::int64_t V = vertices.cols();
   if (V == 0) return bad("the mesh has no vertices");
   if (V > limits.max_vertices) return bad(V, " vertices exceed the limit of ", limits.max_vertices, " (max_vertices)");
   for (Eigen::Index v = 0; v < V; ++v)
     if (!vertices.col(v).allFinite()) return bad("vertex ", v, " has a non-finite (NaN or infinite) coordinate");
   try {
-    mesh::fit_normalization(vertices);
+    return mesh::fit_normalization(vertices);
   } catch (const std::invalid_argument&) {
     return bad("zero extent: all vertices at one point, or an extent beyond float range (the normalization "
                "divides by it)");
   }
-  return absl::OkStatus();
 }
 
 absl::Status check_rig_faces(const Eigen::Ref<const mesh::Matrix3Xf>& vertices,
-                             const Eigen::Ref<const mesh::Matrix3Xi>& faces, const RigInputLimits& limits) {
+                             const Eigen::Ref<const mesh::Matrix3Xi>& faces, const mesh::Normalization& frame,
+                             const RigInputLimits& limits) {
   const std::int64_t V = vertices.cols(), F = faces.cols();
   if (F > limits.max_faces) return bad(F, " faces exceed the limit of ", limits.max_faces, " (max_faces)");
   for (Eigen::Index f = 0; f < F; ++f)
@@ -50,7 +49,6 @@ absl::Status check_rig_faces(const Eigen::Ref<const mesh::Matrix3Xf>& vertices,
   }
   if (limits.vertex_samples >= limits.sample_points) return absl::OkStatus();
   // The sampler draws faces by area in the normalized cube: some face must have one there.
-  const mesh::Normalization frame = mesh::fit_normalization(vertices);
   for (Eigen::Index f = 0; f < F; ++f) {
     const Eigen::Vector3d v0 = ((vertices.col(faces(0, f)) - frame.centre) / frame.scale).cast<double>();
     const Eigen::Vector3d e1 = ((vertices.col(faces(1, f)) - frame.centre) / frame.scale).cast<double>() - v0;
@@ -60,10 +58,13 @@ absl::Status check_rig_faces(const Eigen::Ref<const mesh::Matrix3Xf>& vertices,
   return bad("every one of the ", F, " faces has zero area: no surface to sample");
 }
 
-absl::Status check_rig_input(const Eigen::Ref<const mesh::Matrix3Xf>& vertices,
-                             const Eigen::Ref<const mesh::Matrix3Xi>& faces, const RigInputLimits& limits) {
-  if (absl::Status st = check_rig_vertices(vertices, limits); !st.ok()) return st;
-  return check_rig_faces(vertices, faces, limits);
+absl::StatusOr<mesh::Normalization> check_rig_input(const Eigen::Ref<const mesh::Matrix3Xf>& vertices,
+                                                    const Eigen::Ref<const mesh::Matrix3Xi>& faces,
+                                                    const RigInputLimits& limits) {
+  absl::StatusOr<mesh::Normalization> frame = check_rig_vertices(vertices, limits);
+  if (!frame.ok()) return frame;
+  if (absl::Status st = check_rig_faces(vertices, faces, *frame, limits); !st.ok()) return st;
+  return frame;
 }
 
 }  // namespace autorig::predict

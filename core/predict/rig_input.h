@@ -12,10 +12,11 @@
 #pragma once
 
 #include "core/mesh/asset.h"
+#include "core/mesh/normalize.h"
 
 #include <Eigen/Core>
 
-#include <absl/status/status.h>
+#include <absl/status/statusor.h>
 
 #include <cstdint>
 #include <limits>
@@ -29,13 +30,17 @@ struct RigInputLimits {
   std::int64_t vertex_samples = 512;  // RiggerOptions::vertex_samples
 };
 
-// Both checks below, vertices first.
-absl::Status check_rig_input(const Eigen::Ref<const mesh::Matrix3Xf>& vertices,
-                             const Eigen::Ref<const mesh::Matrix3Xi>& faces, const RigInputLimits& limits);
-// The vertices alone: count, finiteness, extent.
-absl::Status check_rig_vertices(const Eigen::Ref<const mesh::Matrix3Xf>& vertices, const RigInputLimits& limits);
-// The faces, of vertices that passed check_rig_vertices: count, indices, a surface to sample.
+// Both checks below, vertices first; the mesh's normalization (the one the rigger uses).
+absl::StatusOr<mesh::Normalization> check_rig_input(const Eigen::Ref<const mesh::Matrix3Xf>& vertices,
+                                                    const Eigen::Ref<const mesh::Matrix3Xi>& faces,
+                                                    const RigInputLimits& limits);
+// The vertices alone: count, finiteness, extent; their normalization.
+absl::StatusOr<mesh::Normalization> check_rig_vertices(const Eigen::Ref<const mesh::Matrix3Xf>& vertices,
+                                                       const RigInputLimits& limits);
+// The faces of vertices that passed check_rig_vertices (`frame` its answer): count,
+// indices, a surface to sample.
 absl::Status check_rig_faces(const Eigen::Ref<const mesh::Matrix3Xf>& vertices,
-                             const Eigen::Ref<const mesh::Matrix3Xi>& faces, const RigInputLimits& limits);
+                             const Eigen::Ref<const mesh::Matrix3Xi>& faces, const mesh::Normalization& frame,
+                             const RigInputLimits& limits);
 
 }  // namespace autorig::predict

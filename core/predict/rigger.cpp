@@ -25,17 +25,19 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-absl::Status check_request(const RigRequest& r, std::size_t i, bool have_skeleton, const RigInputLimits& limits) {
+// The request's mesh normalization, or InvalidArgument "request i: …".
+absl::StatusOr<mesh::Normalization> check_request(const RigRequest& r, std::size_t i, bool have_skeleton,
+                                                  const RigInputLimits& limits) {
   const auto bad = [i](auto&&... parts) {
     return absl::InvalidArgumentError(absl::StrCat("request ", i, ": ", parts...));
   };
   if (r.vertices == nullptr || r.vertices->cols() == 0) return bad("the mesh has no vertices");
   const mesh::Matrix3Xi no_faces(3, 0);
-  if (absl::Status st = check_rig_input(*r.vertices, r.faces ? *r.faces : no_faces, limits); !st.ok())
-    return bad(st.message());
+  absl::StatusOr<mesh::Normalization> frame = check_rig_input(*r.vertices, r.faces ? *r.faces : no_faces, limits);
+  if (!frame.ok()) return bad(frame.status().message());
   if (r.joints && !r.joints->allFinite()) return bad("a joint coordinate is NaN or infinite");
   if (!r.joints && !have_skeleton) return bad("no joints given and no skeleton model loaded");
-  return absl::OkStatus();
+  return frame;
 }
 
 template <class M>
@@ -120,11 +122,12 @@ absl::StatusOr<std::vector<RigResult>> Rigger::rig(std::span<const RigRequest> r
   const RigInputLimits input_limits{.sample_points = N, .vertex_samples = options_.vertex_samples};
   for (std::size_t i = 0; i < requests.size(); ++i) {
     const RigRequest& r = requests[i];
-    if (auto status = check_request(r, i, skeleton_ != nullptr, input_limits); !status.ok()) return status;
+    absl::StatusOr<mesh::Normalization> frame = check_request(r, i, skeleton_ != nullptr, input_limits);
+    if (!frame.ok()) return frame.status();
     need_skeleton |= !r.joints.has_value();
     const auto t0 = Clock::now();
     try {
-      frames[i] = mesh::fit_normalization(*r.vertices);
+      frames[i] = *frame;
       normalized[i] = frames[i].apply(*r.vertices);
       const mesh::Matrix3Xi no_faces(3, 0);
       const mesh::Matrix3Xi& faces = r.faces ? *r.faces : no_faces;
