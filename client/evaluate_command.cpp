@@ -8,7 +8,7 @@
 #include "core/models/model.h"
 #include "core/nn/checkpoint.h"
 #include "core/nn/thread_pool.h"
-#include "core/predict/mirror_average.h"
+#include "core/predict/test_time.h"
 #include "core/rig/skeleton.h"
 #include "core/train/dataset.h"
 #include "core/train/trainer.h"
@@ -80,7 +80,8 @@ nlohmann::json evaluate(const EvaluateOptions& o) {
   config.validation.repose_angle_deg = repose;
   config.validation.skin_max_influences = o.max_influences;
   config.validation.skin_min_weight = o.min_weight;
-  if (o.clouds < 1 || o.clouds > 64) throw std::invalid_argument("evaluate: --clouds wants 1..64");
+  if (o.clouds < 1 || o.clouds > predict::kMaxClouds)
+    throw std::invalid_argument("evaluate: --clouds wants 1.." + std::to_string(predict::kMaxClouds));
   config.validation.clouds = o.clouds;
 
   nn::ThreadPool pool(std::max(1, o.threads));
@@ -99,18 +100,12 @@ nlohmann::json evaluate(const EvaluateOptions& o) {
   }
   if (skeleton) skeleton->params().set_pool(&pool);
   if (skin) skin->params().set_pool(&pool);
-  models::SkeletonModel<float>* skeleton_used = skeleton.get();
-  models::SkinModel<float>* skin_used = skin.get();
-  std::unique_ptr<models::SkeletonModel<float>> mirrored_skeleton;
-  std::unique_ptr<models::SkinModel<float>> mirrored_skin;
-  if (o.mirror_average) {
-    skeleton_used = (mirrored_skeleton = std::make_unique<predict::MirrorAveragedSkeleton<float>>(*skeleton)).get();
-    if (skin) skin_used = (mirrored_skin = std::make_unique<predict::MirrorAveragedSkin<float>>(*skin)).get();
-  }
+  // The mirror here; validate() puts the clouds around it (config.validation.clouds).
+  const predict::TestTimeModels mirrored(skeleton.get(), skin.get(), {.mirror_average = o.mirror_average});
   train::SingleProcessCommunicator comm;
   const auto mode = skin ? train::TrainMode::kEndToEnd : train::TrainMode::kSkeleton;
   const auto metrics =
-      train::validate(samples, {skeleton_used, skin_used, nullptr}, mode, config.validation, comm);
+      train::validate(samples, {mirrored.skeleton(), mirrored.skin(), nullptr}, mode, config.validation, comm);
   std::vector<std::string> names;
   for (const auto& c : data->validation) names.push_back(c.name);
   return {{"config", config_path},

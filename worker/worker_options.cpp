@@ -80,8 +80,8 @@ absl::StatusOr<WorkerOptions> parse_worker_options(const std::vector<std::string
     }
     else if (a == "--clouds") {
       s = number(&o.clouds, 1);
-      if (s.ok() && o.clouds > kMaxClouds)
-        s = absl::InvalidArgumentError(absl::StrCat(a, ": at most ", kMaxClouds, " clouds"));
+      if (s.ok() && o.clouds > predict::kMaxClouds)
+        s = absl::InvalidArgumentError(absl::StrCat(a, ": at most ", predict::kMaxClouds, " clouds"));
     } else if (a == "--pull-wait-ms") s = number(&o.pull_wait_ms, 0);
     else if (a == "--heartbeat-ms") s = number(&o.heartbeat_ms, 0);
     else if (a == "--stall-timeout-ms") s = number(&o.stall_timeout_ms, 0);

@@ -12,8 +12,6 @@
 
 namespace autorig::worker {
 
-inline constexpr int kMaxClouds = 64;  // --clouds: a batch of B meshes is B·K clouds
-
 struct WorkerOptions {
   std::string server;            // --server host:port (required)
   std::string token_file;        // --token-file: the bearer token, one line
@@ -24,7 +22,7 @@ struct WorkerOptions {
   std::string default_data;      // --default-data: the data of jobs without a dataset
   int model_cache = 2;           // --model-cache: model pairs kept loaded per rank
   bool mirror_average = predict::RiggerOptions{}.mirror_average;  // --mirror-average on|off
-  int clouds = predict::RiggerOptions{}.clouds;  // --clouds K, 1..kMaxClouds
+  int clouds = predict::RiggerOptions{}.clouds;  // --clouds K, 1..predict::kMaxClouds
   std::int64_t pull_wait_ms = 20'000;      // --pull-wait-ms (the server caps it at 30 s)
   std::int64_t heartbeat_ms = 0;           // --heartbeat-ms; 0 = the server's interval
   std::int64_t stall_timeout_ms = 600'000; // --stall-timeout-ms: a job silent this long gives its lease up; 0 = never

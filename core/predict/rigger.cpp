@@ -4,8 +4,6 @@
 #include "core/mesh/sampler.h"
 #include "core/nn/checkpoint.h"
 #include "core/nn/rng.h"
-#include "core/predict/cloud_ensemble.h"
-#include "core/predict/mirror_average.h"
 #include "core/predict/rig_input.h"
 
 #include <absl/strings/str_cat.h>
@@ -75,18 +73,7 @@ Rigger::Rigger(std::unique_ptr<models::SkeletonModel<float>> skeleton,
     : skeleton_(std::move(skeleton)), skin_(std::move(skin)), pool_(pool), options_(options) {
   if (skeleton_) skeleton_->params().set_pool(pool_);
   if (skin_) skin_->params().set_pool(pool_);
-  if (options_.clouds < 1) throw std::invalid_argument("RiggerOptions::clouds must be at least 1");
-  run_skeleton_ = skeleton_.get();
-  run_skin_ = skin_.get();
-  if (options_.mirror_average && run_skeleton_)
-    run_skeleton_ = (mirrored_skeleton_ = std::make_unique<MirrorAveragedSkeleton<float>>(*run_skeleton_)).get();
-  if (options_.mirror_average && run_skin_)
-    run_skin_ = (mirrored_skin_ = std::make_unique<MirrorAveragedSkin<float>>(*run_skin_)).get();
-  if (options_.clouds > 1 && run_skeleton_)
-    run_skeleton_ =
-        (ensemble_skeleton_ = std::make_unique<CloudEnsembleSkeleton<float>>(*run_skeleton_, options_.clouds)).get();
-  if (options_.clouds > 1 && run_skin_)
-    run_skin_ = (ensemble_skin_ = std::make_unique<CloudEnsembleSkin<float>>(*run_skin_, options_.clouds)).get();
+  run_ = TestTimeModels(skeleton_.get(), skin_.get(), {options_.mirror_average, options_.clouds});
 }
 
 absl::StatusOr<std::unique_ptr<Rigger>> Rigger::from_checkpoints(
@@ -150,19 +137,21 @@ absl::StatusOr<std::vector<RigResult>> Rigger::rig(std::span<const RigRequest> r
   // max_clouds_per_forward clouds (the mirror's doubled).
   const auto t_network = Clock::now();
   nn::Mat<float> joints(3, B * J);
-  nn::Mat<float> point_skin(run_skin_ ? J : 0, B * NK);
+  models::SkeletonModel<float>* const run_skeleton = run_.skeleton();
+  models::SkinModel<float>* const run_skin = run_.skin();
+  nn::Mat<float> point_skin(run_skin ? J : 0, B * NK);
   const Index clouds_per_mesh = K * (options_.mirror_average ? 2 : 1);
   const Index G = std::max<Index>(1, options_.max_clouds_per_forward / clouds_per_mesh);
   for (Index b0 = 0; b0 < B; b0 += G) {
     const Index g = std::min(G, B - b0);
     const nn::Mat<float> group = points.middleCols(b0 * NK, g * NK);
-    if (need_skeleton) joints.middleCols(b0 * J, g * J) = run_skeleton_->forward(group, g, nn::Mode::kInfer);
+    if (need_skeleton) joints.middleCols(b0 * J, g * J) = run_skeleton->forward(group, g, nn::Mode::kInfer);
     for (Index b = b0; b < b0 + g; ++b)
       if (const auto& given = requests[static_cast<std::size_t>(b)].joints)
         joints.middleCols(b * J, J) = frames[static_cast<std::size_t>(b)].apply(*given);
-    if (run_skin_)
+    if (run_skin)
       point_skin.middleCols(b0 * NK, g * NK) =
-          run_skin_->forward(group, joints.middleCols(b0 * J, g * J), g, nn::Mode::kInfer);
+          run_skin->forward(group, joints.middleCols(b0 * J, g * J), g, nn::Mode::kInfer);
   }
   const double network_seconds = seconds_since(t_network);
 
@@ -172,7 +161,7 @@ absl::StatusOr<std::vector<RigResult>> Rigger::rig(std::span<const RigRequest> r
     const auto b = static_cast<Index>(i);
     result.rig.joints = requests[i].joints ? *requests[i].joints
                                            : JointMatrix(frames[i].invert(joints.middleCols(b * J, J)));
-    if (!run_skin_) continue;
+    if (!run_skin) continue;
     const auto t0 = Clock::now();
     const mesh::Matrix3Xf cloud = points.middleCols(b * NK, NK);
     const mesh::MatrixXf cloud_skin = point_skin.middleCols(b * NK, NK);

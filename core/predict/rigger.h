@@ -16,6 +16,7 @@
 #include "core/mesh/skin_transfer.h"
 #include "core/models/model.h"
 #include "core/nn/thread_pool.h"
+#include "core/predict/test_time.h"
 #include "core/rig/standard_rig.h"
 
 #include <absl/status/statusor.h>
@@ -94,13 +95,8 @@ class Rigger {
  private:
   std::unique_ptr<models::SkeletonModel<float>> skeleton_;
   std::unique_ptr<models::SkinModel<float>> skin_;
-  // The test-time wrappers of the two models above (null when off): the mirror's around the
-  // model, the clouds' around that.
-  std::unique_ptr<models::SkeletonModel<float>> mirrored_skeleton_, ensemble_skeleton_;
-  std::unique_ptr<models::SkinModel<float>> mirrored_skin_, ensemble_skin_;
-  // The outermost of each (null without the model): what rig() runs.
-  models::SkeletonModel<float>* run_skeleton_ = nullptr;
-  models::SkinModel<float>* run_skin_ = nullptr;
+  // The two models above with the test-time averages of options: what rig() runs.
+  TestTimeModels run_;
   nn::ThreadPool* pool_;
   RiggerOptions options_;
 };

@@ -2,13 +2,13 @@
 // field cannot be half-serialized; unknown keys and bad values name the full key path.
 #include "core/train/train_config.h"
 
-#include <absl/strings/str_cat.h>
-
 #include "core/models/model.h"
 #include "core/nn/losses.h"
+#include "core/predict/test_time.h"
 #include "core/train/trainer.h"
 
 #include <absl/status/status.h>
+#include <absl/strings/str_cat.h>
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -249,7 +249,8 @@ void validate_config(const TrainConfig& c) {
   require(v.vertex_loss_poses >= 1, "validation.vertex_loss_poses", "must be >= 1");
   non_negative(v.vertex_loss_angle_deg, "validation.vertex_loss_angle_deg");
   non_negative(v.repose_angle_deg, "validation.repose_angle_deg");
-  require(v.clouds >= 1 && v.clouds <= 64, "validation.clouds", "must be in [1, 64]");
+  require(v.clouds >= 1 && v.clouds <= predict::kMaxClouds, "validation.clouds",
+          "must be in [1, " + std::to_string(predict::kMaxClouds) + "]");
   require(v.skin_max_influences >= 0, "validation.skin_max_influences", "must be >= 0");
   require(std::isfinite(v.skin_min_weight) && v.skin_min_weight >= 0 && v.skin_min_weight < 1,
           "validation.skin_min_weight", "must be in [0, 1)");

@@ -1,7 +1,7 @@
 #include "core/train/validation.h"
 
 #include "core/mesh/skin_transfer.h"
-#include "core/predict/cloud_ensemble.h"
+#include "core/predict/test_time.h"
 #include "core/rig/metrics.h"
 
 #include <array>
@@ -49,14 +49,9 @@ std::map<std::string, double> validate(const std::vector<Sample>& samples, const
   vopt.seed = config.vertex_loss_seed;
 
   // config.clouds > 1: the samples hold that many clouds each, averaged over by the models.
-  models::SkeletonModel<float>* skel = m.skeleton ? m.skeleton : m.eval_skeleton;
-  models::SkinModel<float>* skin = m.skin;
-  std::unique_ptr<models::SkeletonModel<float>> ensemble_skeleton;
-  std::unique_ptr<models::SkinModel<float>> ensemble_skin;
-  if (config.clouds > 1) {
-    if (skel) skel = (ensemble_skeleton = std::make_unique<predict::CloudEnsembleSkeleton<float>>(*skel, config.clouds)).get();
-    if (skin) skin = (ensemble_skin = std::make_unique<predict::CloudEnsembleSkin<float>>(*skin, config.clouds)).get();
-  }
+  const predict::TestTimeModels run(m.skeleton ? m.skeleton : m.eval_skeleton, m.skin, {.clouds = config.clouds});
+  models::SkeletonModel<float>* const skel = run.skeleton();
+  models::SkinModel<float>* const skin = run.skin();
   std::vector<const Sample*> mine;
   for (std::size_t i = static_cast<std::size_t>(comm.rank()); i < samples.size();
        i += static_cast<std::size_t>(comm.size()))

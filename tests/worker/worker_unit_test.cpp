@@ -733,7 +733,7 @@ TEST(WorkerOptions, CloudsDefaultToTheServedRecipeAndAreBounded) {
   EXPECT_EQ(parse_worker_options({"--server", "h:1"}, "")->mirror_average, predict::RiggerOptions{}.mirror_average);
   EXPECT_EQ(parse_worker_options({"--server", "h:1", "--clouds", "1"}, "")->clouds, 1);
   EXPECT_FALSE(parse_worker_options({"--server", "h:1", "--clouds", "0"}, "").ok());
-  EXPECT_FALSE(parse_worker_options({"--server", "h:1", "--clouds", std::to_string(kMaxClouds + 1)}, "").ok());
+  EXPECT_FALSE(parse_worker_options({"--server", "h:1", "--clouds", std::to_string(predict::kMaxClouds + 1)}, "").ok());
 }
 
 TEST(WorkerOptions, ThreadsPerRankKeepRanksTimesThreadsWithinCores) {
