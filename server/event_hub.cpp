@@ -62,9 +62,7 @@ void EventHub::shutdown() {
 
 std::size_t EventHub::subscribers() const {
   std::lock_guard lock(mu_);
-  std::size_t n = 0;
-  for (const auto& [job, set] : subscribers_) n += set.size();
-  return n;
+  return total_;
 }
 
 }  // namespace autorig::server

@@ -43,7 +43,7 @@ class EventHub {
 
  private:
   mutable std::mutex mu_;
-  std::size_t max_per_job_, max_total_, total_ = 0;
+  std::size_t max_per_job_, max_total_, total_ = 0;  // total_: the sets' sizes summed
   std::map<std::string, std::set<JobSubscriber*>> subscribers_;
 };
 

@@ -17,8 +17,7 @@ absl::Status LeaseManager::recover() {
   const TimePoint expires = clock_.now() + lease_timeout_;
   std::lock_guard lock(mu_);
   for (const LeaseInfo& lease : leases) {
-    expiry_[lease.lease_id] = expires;
-    granted_[lease.lease_id] = clock_.now();  // the limit restarts with the server
+    leases_[lease.lease_id] = {expires, clock_.now()};  // the runtime limit restarts with the server
     spdlog::info("event=lease_recovered job={} lease={} worker={}", lease.job_id, lease.lease_id, lease.worker_id);
   }
   return absl::OkStatus();
@@ -28,8 +27,7 @@ absl::StatusOr<std::optional<LeaseGrant>> LeaseManager::grant_next(const std::st
   AR_ASSIGN_OR_RETURN(std::optional<LeaseGrant> grant, store_.lease_next(worker_id));
   if (grant) {
     std::lock_guard lock(mu_);
-    expiry_[grant->lease_id] = clock_.now() + lease_timeout_;
-    granted_[grant->lease_id] = clock_.now();
+    leases_[grant->lease_id] = {clock_.now() + lease_timeout_, clock_.now()};
   }
   return grant;
 }
@@ -41,16 +39,15 @@ autorig::v1::HeartbeatResponse LeaseManager::heartbeat(const autorig::v1::Heartb
     if (!lease.ok()) {
       response.add_lost_lease_ids(lease_id);
       std::lock_guard lock(mu_);
-      expiry_.erase(lease_id);
-      granted_.erase(lease_id);
+      leases_.erase(lease_id);
       continue;
     }
     bool over_time = false;
     {
       std::lock_guard lock(mu_);
-      expiry_[lease_id] = clock_.now() + lease_timeout_;
-      const auto g = granted_.try_emplace(lease_id, clock_.now()).first;
-      over_time = max_runtime_ > Duration::zero() && clock_.now() - g->second > max_runtime_;
+      LeaseTimes& times = leases_.try_emplace(lease_id, LeaseTimes{{}, clock_.now()}).first->second;
+      times.expires = clock_.now() + lease_timeout_;
+      over_time = max_runtime_ > Duration::zero() && clock_.now() - times.granted > max_runtime_;
     }
     if (over_time && !lease->cancel_requested) {
       const std::string reason = absl::StrCat("ran longer than max_job_runtime_ms ",
@@ -71,11 +68,10 @@ std::vector<autorig::v1::Job> LeaseManager::sweep() {
   {
     const TimePoint now = clock_.now();
     std::lock_guard lock(mu_);
-    for (auto it = expiry_.begin(); it != expiry_.end();) {
-      if (it->second <= now) {
+    for (auto it = leases_.begin(); it != leases_.end();) {
+      if (it->second.expires <= now) {
         expired.push_back(it->first);
-        granted_.erase(it->first);
-        it = expiry_.erase(it);
+        it = leases_.erase(it);
       } else {
         ++it;
       }
@@ -103,13 +99,12 @@ absl::StatusOr<autorig::v1::Job> LeaseManager::lose(const std::string& lease_id,
 
 void LeaseManager::release(const std::string& lease_id) {
   std::lock_guard lock(mu_);
-  expiry_.erase(lease_id);
-  granted_.erase(lease_id);
+  leases_.erase(lease_id);
 }
 
 std::size_t LeaseManager::active() const {
   std::lock_guard lock(mu_);
-  return expiry_.size();
+  return leases_.size();
 }
 
 }  // namespace autorig::server

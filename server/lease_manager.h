@@ -42,8 +42,11 @@ class LeaseManager {
   const Clock& clock_;
   Duration lease_timeout_, max_runtime_;
   mutable std::mutex mu_;
-  std::map<std::string, TimePoint> expiry_;  // lease id → when it is lost
-  std::map<std::string, TimePoint> granted_;  // lease id → when granted (or recovered)
+  struct LeaseTimes {
+    TimePoint expires;  // when it is lost unless renewed
+    TimePoint granted;  // when granted (or recovered): the runtime limit counts from here
+  };
+  std::map<std::string, LeaseTimes> leases_;  // by lease id
 };
 
 }  // namespace autorig::server

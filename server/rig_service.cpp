@@ -91,8 +91,8 @@ grpc::ServerUnaryReactor* RigServiceImpl::Predict(grpc::CallbackServerContext* c
     pending->complete(grpc::Status(grpc::StatusCode::UNAVAILABLE, "server is draining; retry on another server"));
     return reactor;
   }
-  spdlog::info("event=predict_received request={} peer={} bytes={}", request_id, context->peer(), request->ByteSizeLong());
   const auto request_bytes = static_cast<std::int64_t>(request->ByteSizeLong());
+  spdlog::info("event=predict_received request={} peer={} bytes={}", request_id, context->peer(), request_bytes);
   const bool posted = ctx.decode_pool.try_post([ctx, pending, reactor, request, request_id] {
     const TimePoint start = ctx.clock.now();
     // No exception leaves a decode thread (it would end the process): a stray one is this

@@ -38,15 +38,6 @@ bool TaskPool::try_post(std::function<void()> task, std::int64_t bytes) {
   return true;
 }
 
-void TaskPool::post(std::function<void()> task) {
-  {
-    std::lock_guard lock(mu_);
-    ++tasks_in_;
-    tasks_.push_back(Task{std::move(task), 0});
-  }
-  ready_.notify_one();
-}
-
 std::pair<std::int64_t, std::int64_t> TaskPool::load() const {
   std::lock_guard lock(mu_);
   return {tasks_in_, bytes_in_};

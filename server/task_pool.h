@@ -27,7 +27,6 @@ class TaskPool {
   // Queues `task` unless max_tasks tasks or max_bytes bytes are already waiting or running
   // (a single task heavier than max_bytes is taken when the pool is idle); false if refused.
   bool try_post(std::function<void()> task, std::int64_t bytes = 0);
-  void post(std::function<void()> task);  // unbounded (internal work)
   void stop();
 
   // Tasks and bytes waiting or running.

@@ -17,6 +17,14 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr auto kForever = std::chrono::hours(24 * 365);
 
+// Every item of the batch answered with `status` (the batch could not be computed).
+v1::CompletePredictRequest failed_batch(const v1::PredictBatch& batch, const absl::Status& status) {
+  v1::CompletePredictRequest complete;
+  for (const v1::PredictItem& item : batch.items()) *complete.add_results() = error_result(item.request_id(), status);
+  complete.set_batch_id(batch.batch_id());
+  return complete;
+}
+
 class GrpcJobSink final : public JobSink {
  public:
   // `progress`: called after every successful call (the lease's watchdog, LeaseMonitor).
@@ -96,11 +104,7 @@ v1::CompletePredictRequest Coordinator::compute_batch(const v1::PredictBatch& ba
       // Nothing was broadcast: rank 0 answers every item with the reason.
       spdlog::warn("event=models_unavailable worker={} batch={} error=\"{}\"", worker_id_, batch.batch_id(),
                    status_text(blobs.status()));
-      v1::CompletePredictRequest complete;
-      for (const v1::PredictItem& item : batch.items())
-        *complete.add_results() = error_result(item.request_id(), blobs.status());
-      complete.set_batch_id(batch.batch_id());
-      return complete;
+      return failed_batch(batch, blobs.status());
     }
     broadcast(CommandKind::kLoadModels, encode_model_blobs(*blobs));
     if (absl::Status s = predict_.load_models(*blobs); s.ok())
@@ -109,16 +113,9 @@ v1::CompletePredictRequest Coordinator::compute_batch(const v1::PredictBatch& ba
   broadcast(CommandKind::kPredict, batch.SerializeAsString());
   std::optional<v1::CompletePredictRequest> done = predict_.run(batch);  // rank 0: always set
   if (done) return *std::move(done);
-  return failed_batch(batch, absl::InternalError("the batch's results did not reach rank 0"));
-}
-
-// Every item of the batch answered with `status` (the batch could not be computed).
-v1::CompletePredictRequest Coordinator::failed_batch(const v1::PredictBatch& batch, const absl::Status& status) {
-  spdlog::error("event=batch_failed worker={} batch={} error=\"{}\"", worker_id_, batch.batch_id(), status_text(status));
-  v1::CompletePredictRequest complete;
-  for (const v1::PredictItem& item : batch.items()) *complete.add_results() = error_result(item.request_id(), status);
-  complete.set_batch_id(batch.batch_id());
-  return complete;
+  const absl::Status lost = absl::InternalError("the batch's results did not reach rank 0");
+  spdlog::error("event=batch_failed worker={} batch={} error=\"{}\"", worker_id_, batch.batch_id(), status_text(lost));
+  return failed_batch(batch, lost);
 }
 
 void Coordinator::serve_batch(const v1::PredictBatch& batch) {
@@ -130,7 +127,9 @@ void Coordinator::serve_batch(const v1::PredictBatch& batch) {
   try {
     complete = compute_batch(batch);
   } catch (const std::exception& e) {
-    complete = failed_batch(batch, absl::InternalError(absl::StrCat("computing the batch failed: ", e.what())));
+    const absl::Status thrown = absl::InternalError(absl::StrCat("computing the batch failed: ", e.what()));
+    spdlog::error("event=batch_failed worker={} batch={} error=\"{}\"", worker_id_, batch.batch_id(), status_text(thrown));
+    complete = failed_batch(batch, thrown);
   }
   complete.set_worker_id(worker_id_);
   int errors = 0;

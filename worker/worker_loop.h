@@ -56,7 +56,6 @@ class Coordinator {
   // every item's result (an error per item when the models cannot be had).  Predict batches
   // and the chunks of a batch-prediction job both come through here.
   v1::CompletePredictRequest compute_batch(const v1::PredictBatch& batch);
-  v1::CompletePredictRequest failed_batch(const v1::PredictBatch& batch, const absl::Status& status);
   void run_batch_job(const v1::JobLease& lease, JobContext& ctx);
   void broadcast(CommandKind kind, std::string payload);
 

@@ -142,9 +142,10 @@ absl::StatusOr<std::vector<RigResult>> Rigger::rig(std::span<const RigRequest> r
   nn::Mat<float> point_skin(run_skin ? J : 0, B * NK);
   const Index clouds_per_mesh = K * (options_.mirror_average ? 2 : 1);
   const Index G = std::max<Index>(1, options_.max_clouds_per_forward / clouds_per_mesh);
+  nn::Mat<float> group_copy;  // a group's points, when the batch takes several forwards
   for (Index b0 = 0; b0 < B; b0 += G) {
     const Index g = std::min(G, B - b0);
-    const nn::Mat<float> group = points.middleCols(b0 * NK, g * NK);
+    const nn::Mat<float>& group = g == B ? points : (group_copy = points.middleCols(b0 * NK, g * NK));
     if (need_skeleton) joints.middleCols(b0 * J, g * J) = run_skeleton->forward(group, g, nn::Mode::kInfer);
     for (Index b = b0; b < b0 + g; ++b)
       if (const auto& given = requests[static_cast<std::size_t>(b)].joints)
