@@ -22,8 +22,8 @@ mesh::JointNaming naming_of(v1::JointNaming naming) {
   return naming == v1::JOINT_NAMING_MIXAMO ? mesh::JointNaming::kMixamo : mesh::JointNaming::kVrm;
 }
 
-int top_k_of(const v1::PredictOptions& o) { return o.skin_top_k() == 0 ? 4 : static_cast<int>(o.skin_top_k()); }
 using convert::glb_influences_of;
+using convert::skin_top_k_of;
 
 // `file` (the caller's own, or the merged GLB) with the rig added.  The server imported the
 // caller's file within its limits and sent its vertices; the same import here must give the
@@ -95,7 +95,7 @@ absl::StatusOr<v1::PredictResponse> build_response(const v1::PredictItem& item, 
   if (rig.skin.rows() == rig::kNumJoints && rig.skin.cols() == V) {
     const mesh::Matrix3Xf joint_positions = rig.joints;
     absl::StatusOr<mesh::Influences> top =
-        mesh::top_influences(rig.skin, top_k_of(options), mesh.vertices, joint_positions);
+        mesh::top_influences(rig.skin, skin_top_k_of(options), mesh.vertices, joint_positions);
     if (!top.ok()) return top.status();
     v1::SparseSkin* skin = response.mutable_skin();
     skin->set_vertex_count(static_cast<std::uint32_t>(V));

@@ -28,4 +28,8 @@ int glb_influences_of(const autorig::v1::PredictOptions& options) {
   return options.glb_influences() == 0 ? 4 : static_cast<int>(options.glb_influences());
 }
 
+int skin_top_k_of(const autorig::v1::PredictOptions& options) {
+  return options.skin_top_k() == 0 ? 4 : static_cast<int>(options.skin_top_k());
+}
+
 }  // namespace autorig::convert

@@ -17,5 +17,7 @@ absl::Status check_predict_options(const autorig::v1::PredictOptions& options, s
 
 // The influences a rigged GLB carries per vertex: glb_influences, 0 meaning 4.
 int glb_influences_of(const autorig::v1::PredictOptions& options);
+// The skin weights returned per vertex: skin_top_k, 0 meaning 4.
+int skin_top_k_of(const autorig::v1::PredictOptions& options);
 
 }  // namespace autorig::convert
