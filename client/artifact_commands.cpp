@@ -232,4 +232,20 @@ int run_models(const std::vector<std::string>& raw) {
   return exit_code::kOk;
 }
 
+int run_delete_artifact(const std::vector<std::string>& raw) {
+  std::vector<std::string> args = raw;
+  const ConnectionOptions conn = take_connection_options(args);
+  if (args.size() != 1 || args[0].empty() || args[0][0] == '-')
+    throw std::invalid_argument("usage: delete-artifact ARTIFACT");
+  ServiceClient client(conn);
+  v1::DeleteArtifactRequest request;
+  request.set_artifact_id(args[0]);
+  v1::DeleteArtifactResponse response;
+  auto ctx = client.context();
+  client.check(client.stub().DeleteArtifact(ctx.get(), request, &response), "DeleteArtifact " + args[0]);
+  if (conn.json) std::printf("%s\n", to_json_line(response).c_str());
+  else std::printf("artifact %s deleted: %llu bytes\n", args[0].c_str(), static_cast<unsigned long long>(response.freed_bytes()));
+  return exit_code::kOk;
+}
+
 }  // namespace autorig::client

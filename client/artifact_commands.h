@@ -4,6 +4,7 @@
 //                      resumed by offset after a broken stream or an earlier interrupted run,
 //                      checked against the artifact's sha256, then renamed to FILE
 //                      (default: the artifact's name in the current directory)
+//   rigctl delete-artifact ARTIFACT                  DeleteArtifact
 //   rigctl models [--set-skeleton ID] [--set-skin ID]  ListModels / SetServingModel
 //   rigctl models --local                            the networks compiled into this rigctl
 // Exit statuses: service_client.h.
@@ -25,6 +26,7 @@ autorig::v1::Artifact download_artifact(ServiceClient& client, const std::string
 
 int run_upload(const std::vector<std::string>& args);
 int run_download(const std::vector<std::string>& args);
+int run_delete_artifact(const std::vector<std::string>& args);
 int run_models(const std::vector<std::string>& args);
 
 }  // namespace autorig::client

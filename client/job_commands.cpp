@@ -264,4 +264,26 @@ int run_cancel(const std::vector<std::string>& raw) {
   return exit_code::kOk;
 }
 
+int run_delete(const std::vector<std::string>& raw) {
+  std::vector<std::string> args = raw;
+  const ConnectionOptions conn = take_connection_options(args);
+  if (args.size() != 1 || args[0].empty() || args[0][0] == '-') throw std::invalid_argument("usage: delete JOB");
+  ServiceClient client(conn);
+  v1::DeleteJobRequest request;
+  request.set_job_id(args[0]);
+  v1::DeleteJobResponse response;
+  auto ctx = client.context();
+  client.check(client.stub().DeleteJob(ctx.get(), request, &response), "DeleteJob " + args[0]);
+  if (conn.json) {
+    std::printf("%s\n", to_json_line(response).c_str());
+  } else {
+    std::printf("job %s deleted: %d artifacts, %llu bytes", args[0].c_str(), response.deleted_artifact_ids_size(),
+                static_cast<unsigned long long>(response.freed_bytes()));
+    if (response.kept_artifact_ids_size() > 0)
+      std::printf("; %d checkpoints kept for registered models", response.kept_artifact_ids_size());
+    std::printf("\n");
+  }
+  return exit_code::kOk;
+}
+
 }  // namespace autorig::client

@@ -8,6 +8,7 @@
 //   rigctl watch JOB [--after SEQ]     follow a job's events (reconnects with the last sequence)
 //   rigctl jobs [JOB] [--state S] [--limit N] [--all]   list jobs (newest first), or one job
 //   rigctl cancel JOB
+//   rigctl delete JOB                  an ended job, its events and artifacts (DeleteJob)
 // `train` and `watch` exit 0 when the job succeeded, 8 when it failed or was cancelled.
 #pragma once
 
@@ -36,5 +37,6 @@ int run_train(const std::vector<std::string>& args);
 int run_watch(const std::vector<std::string>& args);
 int run_jobs(const std::vector<std::string>& args);
 int run_cancel(const std::vector<std::string>& args);
+int run_delete(const std::vector<std::string>& args);
 
 }  // namespace autorig::client

@@ -42,8 +42,9 @@ constexpr const char* kUsage =
     "  predict MESH|DIR [-o OUT.glb|DIR] [--npy DIR] [--naming vrm|mixamo] [--concurrency C]  rig through rig-server\n"
     "  serve [--listen ADDR] [--metrics ADDR] [--data DIR] [--ranks N]  rig-server + an mpirun worker pool here\n"
     "  train --model M [--dataset PATH|ID] [--epochs N] [--batch-size B] [--lr X] [--config F.json] [--detach]\n"
-    "  watch JOB [--after SEQ]   jobs [JOB] [--state S]   cancel JOB\n"
-    "  download ARTIFACT -o FILE   upload FILE   models [--local] [--set-skeleton ID] [--set-skin ID]\n"
+    "  watch JOB [--after SEQ]   jobs [JOB] [--state S]   cancel JOB   delete JOB\n"
+    "  download ARTIFACT -o FILE   upload FILE   delete-artifact ARTIFACT\n"
+    "  models [--local] [--set-skeleton ID] [--set-skin ID]\n"
     "  plot LOG.jsonl|JOB -o PNG  the training curves of a run's metrics.jsonl, or of a job on rig-server\n"
     "  evaluate --config TRAIN.json (--skeleton CKPT [--skin CKPT] | --template) [--repose DEG] [--json]\n"
     "  evaluate --character FILE [--character FILE ...] --skeleton CKPT --skin CKPT [--repose DEG] [--json]\n"
@@ -99,6 +100,8 @@ int main(int argc, char** argv) {
     if (command == "watch") return autorig::client::run_watch(args);
     if (command == "jobs") return autorig::client::run_jobs(args);
     if (command == "cancel") return autorig::client::run_cancel(args);
+    if (command == "delete") return autorig::client::run_delete(args);
+    if (command == "delete-artifact") return autorig::client::run_delete_artifact(args);
     if (command == "upload") return autorig::client::run_upload(args);
     if (command == "download") return autorig::client::run_download(args);
     if (command == "plot") return autorig::client::run_plot_job(args);  // JOB, or a local LOG.jsonl

@@ -15,10 +15,13 @@ add_library(autorig_server
   artifact_files.cpp
   auth.cpp
   task_pool.cpp
+  stream_timer.cpp
   # durable state
   job_store.cpp
   job_store_leases.cpp
   job_store_catalog.cpp
+  job_store_retention.cpp
+  retention.cpp
   job_spec.cpp
   model_catalog.cpp
   # predict path

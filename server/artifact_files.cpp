@@ -5,7 +5,6 @@
 #include <fcntl.h>
 #include <unistd.h>
 
-#include <atomic>
 #include <cerrno>
 #include <cstring>
 #include <fstream>
@@ -39,10 +38,15 @@ bool is_safe_id(std::string_view id) {
   return true;
 }
 
-ArtifactWriter::ArtifactWriter(fs::path tmp_path, fs::path final_path, int fd, std::uint64_t max_bytes)
-    : tmp_path_(std::move(tmp_path)), final_path_(std::move(final_path)), fd_(fd), max_bytes_(max_bytes) {}
+ArtifactWriter::ArtifactWriter(fs::path tmp_path, fs::path final_path, int fd, std::uint64_t max_bytes,
+                               std::atomic<std::uint64_t>* reserved)
+    : tmp_path_(std::move(tmp_path)), final_path_(std::move(final_path)), fd_(fd), max_bytes_(max_bytes),
+      reserved_(reserved) {
+  if (reserved_ != nullptr) *reserved_ += max_bytes_;
+}
 
 ArtifactWriter::~ArtifactWriter() {
+  if (reserved_ != nullptr) *reserved_ -= max_bytes_;
   if (fd_ >= 0) ::close(fd_);
   if (!committed_) {
     std::error_code ec;
@@ -103,7 +107,7 @@ absl::StatusOr<std::unique_ptr<ArtifactWriter>> ArtifactFiles::create(const std:
   const fs::path tmp = data_dir_ / "tmp" / absl::StrCat(artifact_id, ".", ::getpid(), ".", counter++, ".part");
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return errno_error("create", tmp);
-  return std::make_unique<ArtifactWriter>(tmp, path_of(artifact_id), fd, max_bytes);
+  return std::make_unique<ArtifactWriter>(tmp, path_of(artifact_id), fd, max_bytes, &reserved_);
 }
 
 absl::StatusOr<WrittenFile> ArtifactFiles::write_all(const std::string& artifact_id, std::string_view bytes) {
@@ -127,6 +131,22 @@ absl::StatusOr<WrittenFile> ArtifactFiles::checksum(const std::string& artifact_
   }
   result.sha256 = hash.hex_digest();
   return result;
+}
+
+absl::Status ArtifactFiles::remove(const std::string& artifact_id) {
+  if (!is_safe_id(artifact_id)) return absl::InvalidArgumentError(absl::StrCat("bad artifact id '", artifact_id, "'"));
+  std::error_code ec;
+  fs::remove(path_of(artifact_id), ec);
+  if (ec) return absl::InternalError(absl::StrCat("remove ", path_of(artifact_id).string(), ": ", ec.message()));
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<std::string>> ArtifactFiles::stored_ids() const {
+  std::error_code ec;
+  std::vector<std::string> ids;
+  for (const auto& entry : fs::directory_iterator(data_dir_ / "artifacts", ec)) ids.push_back(entry.path().filename());
+  if (ec) return absl::InternalError(absl::StrCat("list ", (data_dir_ / "artifacts").string(), ": ", ec.message()));
+  return ids;
 }
 
 }  // namespace autorig::server

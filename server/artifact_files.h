@@ -13,11 +13,13 @@
 #include <absl/status/status.h>
 #include <absl/status/statusor.h>
 
+#include <atomic>
 #include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace autorig::server {
 
@@ -27,10 +29,11 @@ struct WrittenFile {
 };
 
 // One artifact being written.  Destroying it before commit() removes the partial file.
+// Its max_bytes count as reserved (ArtifactFiles::reserved_bytes) until it is destroyed.
 class ArtifactWriter {
  public:
   ArtifactWriter(std::filesystem::path tmp_path, std::filesystem::path final_path, int fd,
-                 std::uint64_t max_bytes);
+                 std::uint64_t max_bytes, std::atomic<std::uint64_t>* reserved = nullptr);
   ~ArtifactWriter();
   ArtifactWriter(const ArtifactWriter&) = delete;
   ArtifactWriter& operator=(const ArtifactWriter&) = delete;
@@ -45,6 +48,7 @@ class ArtifactWriter {
   std::filesystem::path tmp_path_, final_path_;
   int fd_ = -1;
   std::uint64_t max_bytes_;
+  std::atomic<std::uint64_t>* reserved_;
   std::uint64_t bytes_ = 0;
   io::Sha256 hash_;
   bool committed_ = false;
@@ -63,10 +67,18 @@ class ArtifactFiles {
   std::filesystem::path path_of(const std::string& artifact_id) const;
   // Recomputes the checksum of a stored artifact.
   absl::StatusOr<WrittenFile> checksum(const std::string& artifact_id) const;
+  // Removes a stored artifact's file; one already gone is not an error.  A download that
+  // has the file open reads on to its end (POSIX unlink).
+  absl::Status remove(const std::string& artifact_id);
+  // The ids of the files in DATA/artifacts.
+  absl::StatusOr<std::vector<std::string>> stored_ids() const;
+  // The max_bytes of the uploads in progress (the storage quota counts them as used).
+  std::uint64_t reserved_bytes() const { return reserved_.load(); }
 
  private:
   explicit ArtifactFiles(std::filesystem::path data_dir) : data_dir_(std::move(data_dir)) {}
   std::filesystem::path data_dir_;
+  std::atomic<std::uint64_t> reserved_{0};
 };
 
 // A safe file name component: ids are [A-Za-z0-9._-], no leading dot.

@@ -33,6 +33,13 @@ class UploadReactor : public grpc::ServerReadReactor<Request> {
       fail(auth);
       return;
     }
+    // A silent client is cancelled (the pending read then ends, and complete() finishes).
+    const auto idle = std::chrono::milliseconds(ctx_.config.upload_idle_timeout_ms);
+    timer_id_ = ctx_.stream_timer.add(idle, [this, idle] {
+      spdlog::warn("event=upload_idle_timeout artifact={} idle_ms={} bytes={}", artifact_id_, idle.count(),
+                   received_.load());
+      context_->TryCancel();
+    });
     this->StartRead(&request_);
   }
 
@@ -41,6 +48,7 @@ class UploadReactor : public grpc::ServerReadReactor<Request> {
       complete();
       return;
     }
+    ctx_.stream_timer.touch(timer_id_);
     absl::Status status = absl::OkStatus();
     if (!writer_) {
       if (!request_.has_header()) {
@@ -57,7 +65,10 @@ class UploadReactor : public grpc::ServerReadReactor<Request> {
             absl::StrCat("more bytes than the header's total_bytes (", expected_bytes_, ")"));
       else
         status = writer_->write(chunk);
-      if (status.ok()) ctx_.metrics.uploaded(chunk.size());
+      if (status.ok()) {
+        ctx_.metrics.uploaded(chunk.size());
+        received_ += chunk.size();
+      }
     }
     if (!status.ok()) {
       fail(status);
@@ -66,7 +77,10 @@ class UploadReactor : public grpc::ServerReadReactor<Request> {
     this->StartRead(&request_);
   }
 
-  void OnDone() override { delete this; }
+  void OnDone() override {
+    ctx_.stream_timer.remove(timer_id_);
+    delete this;
+  }
 
  protected:
   // Validates the header, sets expected_bytes_ / expected_sha256_ and calls open_writer().
@@ -78,6 +92,7 @@ class UploadReactor : public grpc::ServerReadReactor<Request> {
     if (total_bytes > static_cast<std::uint64_t>(ctx_.config.max_upload_bytes))
       return absl::ResourceExhaustedError(absl::StrCat("upload of ", total_bytes, " bytes exceeds the limit of ",
                                                        ctx_.config.max_upload_bytes, " bytes (max_upload_bytes)"));
+    AR_RETURN_IF_ERROR(ctx_.retention.admit_upload(total_bytes));
     expected_bytes_ = total_bytes;
     artifact_id_ = ctx_.ids.next("art");
     AR_ASSIGN_OR_RETURN(writer_, ctx_.files.create(artifact_id_, total_bytes));
@@ -91,17 +106,24 @@ class UploadReactor : public grpc::ServerReadReactor<Request> {
   std::string expected_sha256_;
 
  private:
+  // Every Finish goes through here or complete(): the idle timer is off first, so it cannot
+  // cancel a call whose status is already decided.
+  void finish(const grpc::Status& status) {
+    ctx_.stream_timer.remove(timer_id_);
+    this->Finish(status);
+  }
+
   void fail(const absl::Status& status) {
     writer_.reset();
     spdlog::warn("event=upload_failed artifact={} code={} error=\"{}\"", artifact_id_, static_cast<int>(status.code()),
                  status.message());
-    this->Finish(to_grpc(status));
+    finish(to_grpc(status));
   }
 
   void complete() {
     if (context_->IsCancelled()) {
       writer_.reset();
-      this->Finish(grpc::Status::CANCELLED);
+      finish(grpc::Status::CANCELLED);
       return;
     }
     if (!writer_) {
@@ -133,12 +155,14 @@ class UploadReactor : public grpc::ServerReadReactor<Request> {
     spdlog::info("event=artifact_stored artifact={} kind={} job={} bytes={} sha256={}", artifact->id(),
                  artifact->kind(), artifact->job_id(), artifact->bytes(), artifact->sha256());
     *response_->mutable_artifact() = std::move(*artifact);
-    this->Finish(grpc::Status::OK);
+    finish(grpc::Status::OK);
   }
 
   Response* response_;
   Request request_;
   std::unique_ptr<ArtifactWriter> writer_;
+  StreamTimer::Id timer_id_ = 0;
+  std::atomic<std::uint64_t> received_{0};  // read by the timer's log line
 };
 
 class DatasetUpload final : public UploadReactor<v1::UploadDatasetRequest, v1::UploadDatasetResponse> {

@@ -45,6 +45,11 @@ constexpr std::array kFields = {
     Field{"max_pull_wait_ms", &ServerConfig::max_pull_wait_ms, 0, 30'000},
     Field{"max_upload_bytes", &ServerConfig::max_upload_bytes, 1, kMax},
     Field{"chunk_bytes", &ServerConfig::chunk_bytes, 1024, 1ll << 30},
+    Field{"upload_idle_timeout_ms", &ServerConfig::upload_idle_timeout_ms, 10, 86'400'000},
+    Field{"max_stored_bytes", &ServerConfig::max_stored_bytes, 0, kMax},
+    Field{"retention_age_ms", &ServerConfig::retention_age_ms, 0, kMax},
+    Field{"retention_bytes", &ServerConfig::retention_bytes, 0, kMax},
+    Field{"retention_interval_ms", &ServerConfig::retention_interval_ms, 10, 86'400'000},
     Field{"drain_timeout_ms", &ServerConfig::drain_timeout_ms, 0, 3'600'000},
     Field{"shutdown_grace_ms", &ServerConfig::shutdown_grace_ms, 0, 3'600'000},
 };

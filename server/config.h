@@ -43,6 +43,15 @@ struct ServerConfig {
   // Artifacts.
   std::int64_t max_upload_bytes = 4ll << 30;
   std::int64_t chunk_bytes = 1 << 20;             // DownloadArtifact / FetchArtifact chunk size
+  std::int64_t upload_idle_timeout_ms = 60'000;   // an upload with no message this long → DEADLINE_EXCEEDED
+  std::int64_t max_stored_bytes = 0;              // all artifacts plus uploads in progress (0 = no quota)
+  // Retention (retention.h): ended jobs, with the artifacts no model uses, and loose
+  // artifacts are deleted once older than retention_age_ms (0 = never), oldest first
+  // while all artifacts hold more than retention_bytes (0 = no limit); checked every
+  // retention_interval_ms.
+  std::int64_t retention_age_ms = 30ll * 86'400'000;
+  std::int64_t retention_bytes = 0;
+  std::int64_t retention_interval_ms = 60'000;
   // Shutdown.
   std::int64_t drain_timeout_ms = 10'000;         // wait for queued predicts to finish
   std::int64_t shutdown_grace_ms = 5'000;         // then gRPC Shutdown with this deadline

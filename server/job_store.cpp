@@ -204,6 +204,13 @@ absl::StatusOr<SubmitResult> JobStore::submit(const std::string& idempotency_key
                                                      job->id(), " with a different spec"));
       return SubmitResult{std::move(*job), false};
     }
+    // Checked again here, under the lock: retention may have removed it since validation.
+    if (const std::string dataset = dataset_of(spec); !dataset.empty()) {
+      AR_ASSIGN_OR_RETURN(sqlite::Statement artifact, db_->prepare("SELECT 1 FROM artifacts WHERE id = ?"));
+      artifact.bind(1, dataset);
+      AR_ASSIGN_OR_RETURN(bool exists, artifact.step());
+      if (!exists) return absl::NotFoundError(absl::StrCat("dataset '", dataset, "' was deleted"));
+    }
     const std::string job_id = ids_.next("job");
     const std::int64_t now = unix_ms(clock_.now());
     AR_ASSIGN_OR_RETURN(sqlite::Statement insert,

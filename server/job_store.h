@@ -55,6 +55,20 @@ struct LeaseGrant {
   std::string resume_checkpoint_artifact_id;
 };
 
+// What a deletion removed from the store; the caller removes the files (retention.h).
+struct Deletion {
+  std::vector<autorig::v1::Artifact> deleted;  // rows gone: remove their files
+  std::vector<std::string> kept;               // a job's checkpoints that registered models use
+  std::uint64_t bytes() const;
+};
+
+// A candidate for retention: an ended job or a loose artifact, with the time that ages it.
+struct RetentionCandidate {
+  std::string id;
+  bool is_job = false;
+  std::int64_t time_ms = 0;  // a job's last change; an artifact's creation
+};
+
 struct LeaseInfo {
   std::string lease_id;
   std::string job_id;
@@ -113,6 +127,20 @@ class JobStore {
   absl::StatusOr<std::optional<v1::Artifact>> find_artifact(const std::string& kind, const std::string& name,
                                                             const std::string& sha256);
 
+  // --- deletion and retention (job_store_retention.cpp)
+  // An ended job with its events and the artifacts it produced that no model uses;
+  // FailedPrecondition for a queued or running job.
+  absl::StatusOr<Deletion> delete_job(const std::string& job_id);
+  // FailedPrecondition while a model uses the artifact, a queued or running job reads it
+  // (dataset_id) or produced it.
+  absl::StatusOr<Deletion> delete_artifact(const std::string& artifact_id);
+  // Ended jobs and loose artifacts (no job row of their own, no model, no queued or running
+  // job reading them) older than `before_ms`, oldest first, at most `limit`.
+  absl::StatusOr<std::vector<RetentionCandidate>> retention_candidates(std::int64_t before_ms, int limit);
+  // The bytes of every recorded artifact.
+  absl::StatusOr<std::uint64_t> stored_bytes();
+  absl::StatusOr<std::vector<std::string>> artifact_ids();
+
   // --- models
   absl::Status put_model(const v1::ModelInfo& model);  // insert or replace
   absl::StatusOr<std::vector<v1::ModelInfo>> models();
@@ -132,6 +160,10 @@ class JobStore {
                          bool clear_lease);
   absl::StatusOr<LeaseInfo> current_lease(const std::string& lease_id);
   absl::StatusOr<std::vector<v1::Artifact>> job_artifacts(const std::string& job_id);
+  // Why an artifact may not be deleted ("" when it may): a model, an active job.
+  absl::StatusOr<std::string> artifact_holder(const v1::Artifact& artifact);
+  absl::StatusOr<std::vector<std::string>> model_artifact_ids();
+  absl::Status delete_artifact_row(const std::string& artifact_id);
   void notify(const std::vector<std::string>& job_ids);
 
   std::mutex mu_;
@@ -142,5 +174,7 @@ class JobStore {
 };
 
 bool is_terminal(v1::JobState state);
+// The dataset artifact a spec reads ("" for none).
+std::string dataset_of(const v1::JobSpec& spec);
 
 }  // namespace autorig::server

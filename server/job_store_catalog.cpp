@@ -1,28 +1,14 @@
 // JobStore: artifacts, models and the serving pair.
 #include "server/job_store.h"
+#include "server/job_store_rows.h"
 
 #include "server/status_macros.h"
 
 #include <absl/strings/str_cat.h>
 
 namespace autorig::server {
-namespace {
-
-constexpr const char* kArtifactColumns = "id, kind, name, job_id, bytes, sha256, created_ms";
-
-v1::Artifact artifact_from_row(const sqlite::Statement& row) {
-  v1::Artifact a;
-  a.set_id(row.column_text(0));
-  a.set_kind(row.column_text(1));
-  a.set_name(row.column_text(2));
-  a.set_job_id(row.column_text(3));
-  a.set_bytes(static_cast<std::uint64_t>(row.column_int(4)));
-  a.set_sha256(row.column_text(5));
-  a.set_created_unix_ms(row.column_int(6));
-  return a;
-}
-
-}  // namespace
+using rows::artifact_from_row;
+using rows::kArtifactColumns;
 
 absl::StatusOr<std::vector<v1::Artifact>> JobStore::job_artifacts(const std::string& job_id) {
   AR_ASSIGN_OR_RETURN(sqlite::Statement q,

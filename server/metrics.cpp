@@ -81,7 +81,24 @@ ServerMetrics::ServerMetrics()
                        .Name("autorig_job_leases_lost_total")
                        .Help("job leases lost to missing heartbeats")
                        .Register(*registry_)
-                       .Add({})) {
+                       .Add({})),
+      deleted_jobs_(pm::BuildCounter()
+                        .Name("autorig_deleted_jobs_total")
+                        .Help("jobs deleted, by reason (request, retention)")
+                        .Register(*registry_)),
+      deleted_artifacts_(pm::BuildCounter()
+                             .Name("autorig_deleted_artifacts_total")
+                             .Help("artifact files deleted, by reason (request, retention, orphan)")
+                             .Register(*registry_)),
+      deleted_bytes_(pm::BuildCounter()
+                         .Name("autorig_deleted_artifact_bytes_total")
+                         .Help("bytes of the artifact files deleted, by reason")
+                         .Register(*registry_)),
+      stored_bytes_(pm::BuildGauge()
+                        .Name("autorig_stored_artifact_bytes")
+                        .Help("bytes of all recorded artifacts, after the last retention run")
+                        .Register(*registry_)
+                        .Add({})) {
   for (int state = autorig::v1::JOB_STATE_QUEUED; state <= autorig::v1::JOB_STATE_CANCELLED; ++state)
     jobs_.Add({{"state", autorig::v1::JobState_Name(static_cast<autorig::v1::JobState>(state))}}).Set(0);
 }
@@ -144,5 +161,14 @@ void ServerMetrics::checkpoint_written() { checkpoints_.Increment(); }
 void ServerMetrics::uploaded(std::uint64_t bytes) { uploaded_.Increment(static_cast<double>(bytes)); }
 void ServerMetrics::downloaded(std::uint64_t bytes) { downloaded_.Increment(static_cast<double>(bytes)); }
 void ServerMetrics::lease_lost() { leases_lost_.Increment(); }
+
+void ServerMetrics::deleted(const std::string& reason, int jobs, int artifacts, std::uint64_t bytes) {
+  const pm::Labels labels{{"reason", reason}};
+  deleted_jobs_.Add(labels).Increment(jobs);
+  deleted_artifacts_.Add(labels).Increment(artifacts);
+  deleted_bytes_.Add(labels).Increment(static_cast<double>(bytes));
+}
+
+void ServerMetrics::stored_bytes(std::uint64_t bytes) { stored_bytes_.Set(static_cast<double>(bytes)); }
 
 }  // namespace autorig::server

@@ -40,6 +40,9 @@ class ServerMetrics {
   void uploaded(std::uint64_t bytes);
   void downloaded(std::uint64_t bytes);
   void lease_lost();
+  // Deleted by "request" (DeleteJob / DeleteArtifact), "retention" or "orphan" (at start).
+  void deleted(const std::string& reason, int jobs, int artifacts, std::uint64_t bytes);
+  void stored_bytes(std::uint64_t bytes);
 
  private:
   struct JobSeries {
@@ -66,6 +69,10 @@ class ServerMetrics {
   prometheus::Counter& uploaded_;
   prometheus::Counter& downloaded_;
   prometheus::Counter& leases_lost_;
+  prometheus::Family<prometheus::Counter>& deleted_jobs_;
+  prometheus::Family<prometheus::Counter>& deleted_artifacts_;
+  prometheus::Family<prometheus::Counter>& deleted_bytes_;
+  prometheus::Gauge& stored_bytes_;
 
   std::mutex mu_;
   std::map<std::string, JobSeries> job_series_;

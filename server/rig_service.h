@@ -1,6 +1,7 @@
 // The public RigService on the gRPC callback API.  Predict: rig_service.cpp (admission,
 // decoding on the decode pool, the dispatcher's queue); jobs: rig_service_jobs.cpp;
-// WatchJob: watch_job_reactor.h; UploadDataset / DownloadArtifact: artifact_streams.h.
+// WatchJob: watch_job_reactor.h; UploadDataset / DownloadArtifact: artifact_streams.h;
+// DeleteJob / DeleteArtifact: retention.h.
 #pragma once
 
 #include "autorig/v1/rig_service.grpc.pb.h"
@@ -25,6 +26,12 @@ class RigServiceImpl final : public autorig::v1::RigService::CallbackService {
                                      autorig::v1::ListJobsResponse* response) override;
   grpc::ServerUnaryReactor* CancelJob(grpc::CallbackServerContext* context,
                                       const autorig::v1::CancelJobRequest* request, autorig::v1::Job* response) override;
+  grpc::ServerUnaryReactor* DeleteJob(grpc::CallbackServerContext* context,
+                                      const autorig::v1::DeleteJobRequest* request,
+                                      autorig::v1::DeleteJobResponse* response) override;
+  grpc::ServerUnaryReactor* DeleteArtifact(grpc::CallbackServerContext* context,
+                                           const autorig::v1::DeleteArtifactRequest* request,
+                                           autorig::v1::DeleteArtifactResponse* response) override;
   grpc::ServerReadReactor<autorig::v1::UploadDatasetRequest>* UploadDataset(
       grpc::CallbackServerContext* context, autorig::v1::UploadDatasetResponse* response) override;
   grpc::ServerWriteReactor<autorig::v1::ArtifactChunk>* DownloadArtifact(

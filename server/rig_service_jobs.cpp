@@ -74,6 +74,28 @@ grpc::ServerUnaryReactor* RigServiceImpl::CancelJob(grpc::CallbackServerContext*
   return finish_unary(context, grpc::Status::OK);
 }
 
+grpc::ServerUnaryReactor* RigServiceImpl::DeleteJob(grpc::CallbackServerContext* context,
+                                                    const v1::DeleteJobRequest* request,
+                                                    v1::DeleteJobResponse* response) {
+  if (absl::Status s = ctx_.tokens.check(*context); !s.ok()) return finish_unary(context, to_grpc(s));
+  absl::StatusOr<Deletion> deletion = ctx_.retention.delete_job(request->job_id());
+  if (!deletion.ok()) return finish_unary(context, to_grpc(deletion.status()));
+  for (const v1::Artifact& a : deletion->deleted) response->add_deleted_artifact_ids(a.id());
+  for (const std::string& id : deletion->kept) response->add_kept_artifact_ids(id);
+  response->set_freed_bytes(deletion->bytes());
+  return finish_unary(context, grpc::Status::OK);
+}
+
+grpc::ServerUnaryReactor* RigServiceImpl::DeleteArtifact(grpc::CallbackServerContext* context,
+                                                         const v1::DeleteArtifactRequest* request,
+                                                         v1::DeleteArtifactResponse* response) {
+  if (absl::Status s = ctx_.tokens.check(*context); !s.ok()) return finish_unary(context, to_grpc(s));
+  absl::StatusOr<Deletion> deletion = ctx_.retention.delete_artifact(request->artifact_id());
+  if (!deletion.ok()) return finish_unary(context, to_grpc(deletion.status()));
+  response->set_freed_bytes(deletion->bytes());
+  return finish_unary(context, grpc::Status::OK);
+}
+
 grpc::ServerReadReactor<v1::UploadDatasetRequest>* RigServiceImpl::UploadDataset(grpc::CallbackServerContext* context,
                                                                                   v1::UploadDatasetResponse* response) {
   return start_dataset_upload(ctx_, context, response);

@@ -66,6 +66,7 @@ struct RigServer::Parts {
   TokenSet tokens, worker_tokens;
   std::unique_ptr<ArtifactFiles> files;
   std::unique_ptr<JobStore> store;
+  std::unique_ptr<Retention> retention;
   std::unique_ptr<ModelCatalog> catalog;
   ServerMetrics metrics;
   std::unique_ptr<LeaseManager> leases;
@@ -73,6 +74,7 @@ struct RigServer::Parts {
   std::unique_ptr<WorkDispatcher> dispatcher;
   EventHub hub;
   std::unique_ptr<TaskPool> decode_pool;
+  StreamTimer stream_timer;  // outlives the services' streams (grpc_server is destroyed first)
   std::atomic<bool> draining{false};
   std::unique_ptr<RigServiceImpl> rig_service;
   std::unique_ptr<WorkerServiceImpl> worker_service;
@@ -125,6 +127,8 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
   if (ec) return absl::InternalError(absl::StrCat("cannot create data directory ", options.data_dir.string(), ": ", ec.message()));
   AR_ASSIGN_OR_RETURN(p->files, ArtifactFiles::open(options.data_dir));
   AR_ASSIGN_OR_RETURN(p->store, JobStore::open(options.data_dir / "autorig.db", *p->clock, *p->ids));
+  p->retention = std::make_unique<Retention>(*p->store, *p->files, *p->clock, config, &p->metrics);
+  AR_RETURN_IF_ERROR(p->retention->collect_orphans().status());
   p->catalog = std::make_unique<ModelCatalog>(*p->store, *p->files, *p->ids);
   AR_RETURN_IF_ERROR(p->catalog->load(options.models_dir));
   p->leases = std::make_unique<LeaseManager>(*p->store, *p->clock, Millis(config.lease_timeout_ms),
@@ -140,9 +144,10 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
   p->decode_pool = std::make_unique<TaskPool>(static_cast<int>(config.decode_threads), config.decode_queue_depth,
                                               config.decode_queue_bytes);
 
-  ServiceContext ctx{config,        *p->clock,       *p->ids,       *p->store,      *p->files,
-                     *p->catalog,   *p->leases,      *p->workers,   *p->dispatcher, p->hub,
-                     p->metrics,    *p->decode_pool, p->tokens,     p->worker_tokens, p->draining};
+  ServiceContext ctx{config,         *p->clock,     *p->ids,       *p->store,      *p->files,
+                     *p->retention,  *p->catalog,   *p->leases,    *p->workers,    *p->dispatcher,
+                     p->hub,         p->metrics,    *p->decode_pool, p->stream_timer, p->tokens,
+                     p->worker_tokens, p->draining};
   p->rig_service = std::make_unique<RigServiceImpl>(ctx);
   p->worker_service = std::make_unique<WorkerServiceImpl>(ctx);
 
@@ -170,6 +175,7 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
     return absl::UnavailableError(absl::StrCat("cannot listen on ", options.listen));
   p->grpc_server->GetHealthCheckService()->SetServingStatus(true);
   p->dispatcher->start();
+  p->retention->start();
 
   if (!options.metrics_listen.empty()) {
     try {
@@ -208,6 +214,7 @@ void RigServer::shutdown() {
     p.grpc_server->Wait();
     spdlog::info("event=shutdown_step step=grpc_stopped");
     p.decode_pool->stop();
+    p.retention->stop();
     p.exposer.reset();
     spdlog::info("event=shutdown_step step=metrics_stopped");
     spdlog::info("event=shutdown_complete");

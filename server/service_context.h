@@ -11,6 +11,8 @@
 #include "server/lease_manager.h"
 #include "server/metrics.h"
 #include "server/model_catalog.h"
+#include "server/retention.h"
+#include "server/stream_timer.h"
 #include "server/task_pool.h"
 #include "server/work_dispatcher.h"
 #include "server/worker_registry.h"
@@ -25,6 +27,7 @@ struct ServiceContext {
   IdGenerator& ids;
   JobStore& store;
   ArtifactFiles& files;
+  Retention& retention;
   ModelCatalog& catalog;
   LeaseManager& leases;
   WorkerRegistry& workers;
@@ -32,6 +35,7 @@ struct ServiceContext {
   EventHub& hub;
   ServerMetrics& metrics;
   TaskPool& decode_pool;
+  StreamTimer& stream_timer;
   const TokenSet& tokens;         // RigService calls that change state
   const TokenSet& worker_tokens;  // every WorkerService call
   std::atomic<bool>& draining;

@@ -75,6 +75,11 @@ TEST_F(JobStoreTest, IdempotencyKeyReturnsTheSameJobOrAlreadyExists) {
 // ids empty) must find it even when the pinning would now choose other models.
 TEST_F(JobStoreTest, RetryOfAPinnedBatchJobFindsIt) {
   auto store = open();
+  v1::Artifact dataset;
+  dataset.set_id("art-1");
+  dataset.set_kind("dataset");
+  dataset.set_name("meshes.zip");
+  ASSERT_TRUE(store->add_artifact(dataset).ok());
   v1::JobSpec requested;
   requested.mutable_batch_predict()->set_dataset_id("art-1");
   v1::JobSpec pinned = requested;

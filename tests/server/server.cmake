@@ -16,7 +16,9 @@ autorig_test(server_test unit
   server/ids_test.cpp
   server/task_pool_test.cpp
   server/event_hub_test.cpp
-  server/metrics_label_test.cpp)
+  server/metrics_label_test.cpp
+  server/retention_test.cpp
+  server/stream_timer_test.cpp)
 target_link_libraries(server_test PRIVATE autorig_server autorig::proto)
 
 autorig_test(server_integration_test integration
@@ -24,3 +26,8 @@ autorig_test(server_integration_test integration
   server/self_signed.cpp
   server/server_integration_test.cpp)
 target_link_libraries(server_integration_test PRIVATE autorig_server autorig::proto)
+
+autorig_test(storage_integration_test integration
+  server/test_dirs.cpp
+  server/storage_integration_test.cpp)
+target_link_libraries(storage_integration_test PRIVATE autorig_server autorig::proto)
