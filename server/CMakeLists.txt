@@ -32,6 +32,7 @@ add_library(autorig_server
   lease_manager.cpp
   work_dispatcher.cpp
   event_hub.cpp
+  change_feed.cpp
   # gRPC edge
   metrics.cpp
   metrics_interceptor.cpp

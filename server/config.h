@@ -19,6 +19,12 @@ struct ServerConfig {
   std::int64_t max_faces = 2'000'000;
   std::int64_t max_bones = 1024;
   std::int64_t max_message_bytes = 64ll << 20;    // gRPC receive and send limit
+  // gRPC transport: memory for all calls' buffers (a grpc::ResourceQuota; past it new calls
+  // are refused RESOURCE_EXHAUSTED), concurrent calls per connection, keepalive pings.
+  std::int64_t grpc_memory_bytes = 2ll << 30;
+  std::int64_t max_streams_per_connection = 256;
+  std::int64_t keepalive_time_ms = 60'000;        // ping an idle connection this often
+  std::int64_t keepalive_timeout_ms = 20'000;     // and close it when the ping is not answered in this
   std::int64_t max_decoded_bytes = 512ll << 20;   // importer's budget for decompressed data
   std::int64_t sample_points = 1024;              // a mesh without faces needs this many vertices
   // Batching.
@@ -34,6 +40,7 @@ struct ServerConfig {
   // WatchJob streams: per job, and in all.
   std::int64_t max_watchers_per_job = 64;
   std::int64_t max_watchers = 1024;
+  std::int64_t max_watch_ms = 3'600'000;          // a stream this old ends UNAVAILABLE ("resume with after_sequence")
   // Jobs and workers.
   std::int64_t lease_timeout_ms = 15'000;
   std::int64_t heartbeat_interval_ms = 3'000;

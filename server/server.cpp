@@ -1,5 +1,6 @@
 #include "server/server.h"
 
+#include "server/change_feed.h"
 #include "server/metrics_interceptor.h"
 #include "server/rig_service.h"
 #include "server/service_context.h"
@@ -73,6 +74,8 @@ struct RigServer::Parts {
   std::unique_ptr<WorkerRegistry> workers;
   std::unique_ptr<WorkDispatcher> dispatcher;
   EventHub hub;
+  // Job changes handled off the committing thread (declared after the store: stops first).
+  std::unique_ptr<ChangeFeed> changes;
   std::unique_ptr<TaskPool> decode_pool;
   StreamTimer stream_timer;  // outlives the services' streams (grpc_server is destroyed first)
   std::atomic<bool> draining{false};
@@ -138,7 +141,8 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
   p->dispatcher = std::make_unique<WorkDispatcher>(config, *p->clock, *p->ids, *p->leases, *p->workers, *p->catalog,
                                                    &p->metrics);
   Parts* raw = p.get();
-  p->store->set_listener([raw](const std::string& job_id) { raw->on_job_changed(job_id); });
+  p->changes = std::make_unique<ChangeFeed>([raw](const std::string& job_id) { raw->on_job_changed(job_id); });
+  p->store->set_listener([raw](const std::string& job_id) { raw->changes->post(job_id); });
   if (absl::StatusOr<std::map<int, std::int64_t>> counts = p->store->count_by_state(); counts.ok())
     p->metrics.jobs_by_state(*counts);
   p->decode_pool = std::make_unique<TaskPool>(static_cast<int>(config.decode_threads), config.decode_queue_depth,
@@ -165,6 +169,12 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
   builder.AddListeningPort(options.listen, credentials, &p->port);
   builder.SetMaxReceiveMessageSize(static_cast<int>(config.max_message_bytes));
   builder.SetMaxSendMessageSize(static_cast<int>(config.max_message_bytes));
+  grpc::ResourceQuota quota("rig-server");
+  quota.Resize(static_cast<std::size_t>(config.grpc_memory_bytes));
+  builder.SetResourceQuota(quota);
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, static_cast<int>(config.max_streams_per_connection));
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, static_cast<int>(config.keepalive_time_ms));
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, static_cast<int>(config.keepalive_timeout_ms));
   builder.RegisterService(p->rig_service.get());
   builder.RegisterService(p->worker_service.get());
   std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> interceptors;
@@ -215,6 +225,7 @@ void RigServer::shutdown() {
     spdlog::info("event=shutdown_step step=grpc_stopped");
     p.decode_pool->stop();
     p.retention->stop();
+    p.changes->stop();
     p.exposer.reset();
     spdlog::info("event=shutdown_step step=metrics_stopped");
     spdlog::info("event=shutdown_complete");

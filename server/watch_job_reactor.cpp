@@ -34,6 +34,11 @@ void WatchJobReactor::start() {
   {
     std::lock_guard lock(mu_);
     subscribed_ = true;
+    max_age_timer_ = ctx_.stream_timer.add(std::chrono::milliseconds(ctx_.config.max_watch_ms), [this] {
+      finish(grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                          "WatchJob stream reached max_watch_ms " + std::to_string(ctx_.config.max_watch_ms) +
+                              "; resume with after_sequence"));
+    });
   }
   spdlog::info("event=watch_started job={} after_sequence={}", job_id_, last_sent_);
   pump();
@@ -108,10 +113,13 @@ void WatchJobReactor::on_shutdown() {
 
 void WatchJobReactor::OnDone() {
   bool subscribed;
+  StreamTimer::Id timer;
   {
     std::lock_guard lock(mu_);
     subscribed = subscribed_;
+    timer = max_age_timer_;
   }
+  ctx_.stream_timer.remove(timer);  // waits out a running expiry, which holds no reference
   if (subscribed) ctx_.hub.unsubscribe(job_id_, this);
   spdlog::info("event=watch_ended job={} last_sequence={}", job_id_, last_sent_);
   unref();

@@ -2,6 +2,8 @@
 // them, one write at a time; ends with OK once the job has ended and its last event is
 // sent.  Events are always read back from the store after the last sequence sent, so a
 // notification that arrives mid-write is never lost and the stream never has a gap.
+// A stream older than max_watch_ms ends UNAVAILABLE, like one cut by a shutdown: the client
+// resumes with after_sequence.
 #pragma once
 
 #include "autorig/v1/rig_service.grpc.pb.h"
@@ -38,6 +40,7 @@ class WatchJobReactor final : public grpc::ServerWriteReactor<autorig::v1::JobEv
   std::deque<autorig::v1::JobEvent> buffer_;
   autorig::v1::JobEvent current_;
   bool writing_ = false;
+  StreamTimer::Id max_age_timer_ = 0;
   bool finished_ = false;
   std::optional<grpc::Status> finish_after_write_;
   bool subscribed_ = false;

@@ -18,7 +18,8 @@ autorig_test(server_test unit
   server/event_hub_test.cpp
   server/metrics_label_test.cpp
   server/retention_test.cpp
-  server/stream_timer_test.cpp)
+  server/stream_timer_test.cpp
+  server/change_feed_test.cpp)
 target_link_libraries(server_test PRIVATE autorig_server autorig::proto)
 
 autorig_test(server_integration_test integration
@@ -27,7 +28,7 @@ autorig_test(server_integration_test integration
   server/server_integration_test.cpp)
 target_link_libraries(server_integration_test PRIVATE autorig_server autorig::proto)
 
-autorig_test(storage_integration_test integration
+autorig_test(server_limits_integration_test integration
   server/test_dirs.cpp
-  server/storage_integration_test.cpp)
-target_link_libraries(storage_integration_test PRIVATE autorig_server autorig::proto)
+  server/server_limits_integration_test.cpp)
+target_link_libraries(server_limits_integration_test PRIVATE autorig_server autorig::proto)

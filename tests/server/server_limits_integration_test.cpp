@@ -1,6 +1,7 @@
-// What the server keeps, through its gRPC API (issue 15 item 7): DeleteJob, DeleteArtifact,
-// the storage quota, idle uploads cut off with nothing left behind, orphan files collected at
-// start.  rig-server in process on 127.0.0.1:0 (loopback, no tokens); about two seconds.
+// What the server keeps and how long a stream may hold it, through its gRPC API (issue 15
+// items 5 and 7): DeleteJob, DeleteArtifact, the storage quota, idle uploads cut off with
+// nothing left behind, orphan files collected at start, WatchJob's maximum age.  rig-server
+// in process on 127.0.0.1:0 (loopback, no tokens); about two seconds.
 #include "autorig/v1/rig_service.grpc.pb.h"
 #include "core/io/sha256.h"
 #include "server/server.h"
@@ -21,7 +22,7 @@ namespace fs = std::filesystem;
 namespace v1 = ::autorig::v1;
 using std::chrono::milliseconds;
 
-class StorageIntegrationTest : public ::testing::Test {
+class ServerLimitsTest : public ::testing::Test {
  protected:
   void SetUp() override { start(); }
   void TearDown() override {
@@ -34,6 +35,7 @@ class StorageIntegrationTest : public ::testing::Test {
     options.data_dir = dir_.path() / "data";
     options.config.upload_idle_timeout_ms = 300;
     options.config.max_stored_bytes = 1000;
+    options.config.max_watch_ms = 300;
     options.config.drain_timeout_ms = 100;
     options.config.shutdown_grace_ms = 100;
     auto server = RigServer::start(options);
@@ -84,6 +86,16 @@ class StorageIntegrationTest : public ::testing::Test {
     return n;
   }
 
+  std::string submit(const std::string& key) {
+    grpc::ClientContext context;
+    v1::SubmitJobRequest request;
+    request.set_idempotency_key(key);
+    request.mutable_spec()->mutable_train()->set_model("ptcnn-skeleton");
+    v1::SubmitJobResponse submitted;
+    EXPECT_TRUE(rig_->SubmitJob(&context, request, &submitted).ok());
+    return submitted.job_id();
+  }
+
   bool serving() {
     grpc::ClientContext context;
     v1::ListModelsResponse models;
@@ -95,7 +107,7 @@ class StorageIntegrationTest : public ::testing::Test {
   std::unique_ptr<v1::RigService::Stub> rig_;
 };
 
-TEST_F(StorageIntegrationTest, QuotaIdleUploadsAndDeleteArtifact) {
+TEST_F(ServerLimitsTest, QuotaIdleUploadsAndDeleteArtifact) {
   v1::Artifact first;
   ASSERT_TRUE(upload(600, &first).ok());
   // 600 stored + 500 > max_stored_bytes 1000: refused before any byte is written.
@@ -126,15 +138,10 @@ TEST_F(StorageIntegrationTest, QuotaIdleUploadsAndDeleteArtifact) {
   EXPECT_EQ(rig_->DeleteArtifact(&again, del, &deleted).error_code(), grpc::StatusCode::NOT_FOUND);
 }
 
-TEST_F(StorageIntegrationTest, DeleteJobAfterItEndsAndOrphansGoAtRestart) {
-  grpc::ClientContext submit_context;
-  v1::SubmitJobRequest submit;
-  submit.set_idempotency_key("k");
-  submit.mutable_spec()->mutable_train()->set_model("ptcnn-skeleton");
-  v1::SubmitJobResponse submitted;
-  ASSERT_TRUE(rig_->SubmitJob(&submit_context, submit, &submitted).ok());
+TEST_F(ServerLimitsTest, DeleteJobAfterItEndsAndOrphansGoAtRestart) {
+  const std::string job_id = submit("k");
   v1::DeleteJobRequest del;
-  del.set_job_id(submitted.job_id());
+  del.set_job_id(job_id);
   v1::DeleteJobResponse deleted;
   {
     grpc::ClientContext context;
@@ -145,7 +152,7 @@ TEST_F(StorageIntegrationTest, DeleteJobAfterItEndsAndOrphansGoAtRestart) {
   {
     grpc::ClientContext context;
     v1::CancelJobRequest cancel;
-    cancel.set_job_id(submitted.job_id());
+    cancel.set_job_id(job_id);
     v1::Job job;
     ASSERT_TRUE(rig_->CancelJob(&context, cancel, &job).ok());
   }
@@ -156,7 +163,7 @@ TEST_F(StorageIntegrationTest, DeleteJobAfterItEndsAndOrphansGoAtRestart) {
   {
     grpc::ClientContext context;
     v1::GetJobRequest get;
-    get.set_job_id(submitted.job_id());
+    get.set_job_id(job_id);
     v1::Job job;
     EXPECT_EQ(rig_->GetJob(&context, get, &job).error_code(), grpc::StatusCode::NOT_FOUND);
   }
@@ -167,6 +174,27 @@ TEST_F(StorageIntegrationTest, DeleteJobAfterItEndsAndOrphansGoAtRestart) {
   restart();
   EXPECT_FALSE(fs::exists(dir_.path() / "data" / "artifacts" / "art-orphan"));
   EXPECT_TRUE(fs::exists(dir_.path() / "data" / "artifacts" / kept.id()));
+  EXPECT_TRUE(serving());
+}
+
+// A queued job's watch would stay open for ever; at max_watch_ms (300 ms) it ends
+// UNAVAILABLE, which `rigctl watch` resumes from after_sequence.
+TEST_F(ServerLimitsTest, AWatchOlderThanMaxWatchMsEndsUnavailable) {
+  const std::string job_id = submit("watched");
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + milliseconds(10000));
+  v1::WatchJobRequest request;
+  request.set_job_id(job_id);
+  const auto begin = std::chrono::steady_clock::now();
+  auto reader = rig_->WatchJob(&context, request);
+  v1::JobEvent event;
+  int events = 0;
+  while (reader->Read(&event)) ++events;
+  const grpc::Status status = reader->Finish();
+  EXPECT_EQ(events, 1);  // QUEUED
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_NE(status.error_message().find("max_watch_ms"), std::string::npos) << status.error_message();
+  EXPECT_LT(std::chrono::steady_clock::now() - begin, milliseconds(5000));
   EXPECT_TRUE(serving());
 }
 
