@@ -32,6 +32,8 @@ constexpr std::array kFields = {
     Field{"keepalive_time_ms", &ServerConfig::keepalive_time_ms, 1000, 86'400'000},
     Field{"keepalive_timeout_ms", &ServerConfig::keepalive_timeout_ms, 100, 86'400'000},
     Field{"max_decoded_bytes", &ServerConfig::max_decoded_bytes, 1 << 16, kMax},
+    Field{"import_timeout_ms", &ServerConfig::import_timeout_ms, 100, 3'600'000},
+    Field{"import_memory_bytes", &ServerConfig::import_memory_bytes, 64ll << 20, kMax},
     Field{"sample_points", &ServerConfig::sample_points, 1, 1 << 20},
     Field{"queue_depth", &ServerConfig::queue_depth, 1, 1'000'000},
     Field{"max_batch_size", &ServerConfig::max_batch_size, 1, 4096},

@@ -26,6 +26,9 @@ struct ServerConfig {
   std::int64_t keepalive_time_ms = 60'000;        // ping an idle connection this often
   std::int64_t keepalive_timeout_ms = 20'000;     // and close it when the ping is not answered in this
   std::int64_t max_decoded_bytes = 512ll << 20;   // importer's budget for decompressed data
+  // FBX / COLLADA / PLY / STL are read in rig-import (assimp_sandbox.h), killed past these.
+  std::int64_t import_timeout_ms = 30'000;
+  std::int64_t import_memory_bytes = 4ll << 30;
   std::int64_t sample_points = 1024;              // a mesh without faces needs this many vertices
   // Batching.
   std::int64_t queue_depth = 256;                 // predicts waiting for a batch; more → RESOURCE_EXHAUSTED

@@ -95,11 +95,18 @@ grpc::ServerUnaryReactor* RigServiceImpl::Predict(grpc::CallbackServerContext* c
   spdlog::info("event=predict_received request={} peer={} bytes={}", request_id, context->peer(), request_bytes);
   const bool posted = ctx.decode_pool.try_post([ctx, pending, reactor, request, request_id] {
     const TimePoint start = ctx.clock.now();
+    if (pending->deadline <= start) {  // waited out its deadline in the decode queue: not decoded
+      const bool cancelled = reactor->end_decoding();
+      pending->complete(cancelled ? grpc::Status::CANCELLED
+                                  : grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+                                                 "deadline passed while waiting for a decode thread"));
+      return;
+    }
     // No exception leaves a decode thread (it would end the process): a stray one is this
     // request's error.
     absl::StatusOr<DecodedPredict> decoded = absl::InternalError("decoding the mesh failed");
     try {
-      decoded = decode_predict_request(*request, ctx.config);
+      decoded = decode_predict_request(*request, ctx.config, &ctx.import_sandbox);
     } catch (const std::bad_alloc&) {
       decoded = absl::ResourceExhaustedError("decoding the mesh ran out of memory");
     } catch (const std::exception& e) {

@@ -77,7 +77,8 @@ struct RigServer::Parts {
   // Job changes handled off the committing thread (declared after the store: stops first).
   std::unique_ptr<ChangeFeed> changes;
   std::unique_ptr<TaskPool> decode_pool;
-  StreamTimer stream_timer;  // outlives the services' streams (grpc_server is destroyed first)
+  StreamTimer stream_timer;
+  SandboxLimits import_sandbox;  // outlives the services' streams (grpc_server is destroyed first)
   std::atomic<bool> draining{false};
   std::unique_ptr<RigServiceImpl> rig_service;
   std::unique_ptr<WorkerServiceImpl> worker_service;
@@ -145,13 +146,18 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
   p->store->set_listener([raw](const std::string& job_id) { raw->changes->post(job_id); });
   if (absl::StatusOr<std::map<int, std::int64_t>> counts = p->store->count_by_state(); counts.ok())
     p->metrics.jobs_by_state(*counts);
+  p->import_sandbox.helper = options.import_helper.empty() ? default_import_helper() : options.import_helper;
+  p->import_sandbox.timeout = Millis(config.import_timeout_ms);
+  p->import_sandbox.memory_bytes = config.import_memory_bytes;
+  if (p->import_sandbox.helper.empty())
+    spdlog::warn("event=import_helper_missing formats=fbx,dae,ply,stl note=\"rig-import not found: these formats are refused\"");
   p->decode_pool = std::make_unique<TaskPool>(static_cast<int>(config.decode_threads), config.decode_queue_depth,
                                               config.decode_queue_bytes);
 
   ServiceContext ctx{config,         *p->clock,     *p->ids,       *p->store,      *p->files,
                      *p->retention,  *p->catalog,   *p->leases,    *p->workers,    *p->dispatcher,
-                     p->hub,         p->metrics,    *p->decode_pool, p->stream_timer, p->tokens,
-                     p->worker_tokens, p->draining};
+                     p->hub,         p->metrics,    *p->decode_pool, p->stream_timer, p->import_sandbox,
+                     p->tokens,      p->worker_tokens, p->draining};
   p->rig_service = std::make_unique<RigServiceImpl>(ctx);
   p->worker_service = std::make_unique<WorkerServiceImpl>(ctx);
 

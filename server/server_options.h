@@ -15,6 +15,7 @@ struct ServerOptions {
   std::string metrics_listen;               // Prometheus /metrics host:port; empty = off
   std::filesystem::path data_dir;           // required: autorig.db, artifacts/, tmp/
   std::filesystem::path models_dir;         // <name>.ckpt files behind builtin:<name>; may be empty
+  std::string import_helper;                // rig-import; empty = next to rig-server (assimp_sandbox.h)
   std::string tokens_file;                  // RigService calls that change state
   std::string worker_tokens_file;           // WorkerService; required with tokens_file (a separate credential)
   std::string tls_cert_file, tls_key_file;  // both or neither

@@ -9,10 +9,13 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <absl/status/statusor.h>
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace autorig::mesh {
@@ -80,6 +83,12 @@ struct ImportLimits {
   // glTF node hierarchies: real characters have hundreds of nodes, a few dozen deep.
   std::int64_t max_nodes = 100'000;
   std::int64_t max_node_depth = 1'000;
+  // How the assimp formats (FBX, COLLADA, PLY, STL) are read; unset: assimp in this
+  // process.  rig-server sets a sandboxed reader (server/assimp_sandbox.h): assimp hangs and
+  // leaks on some hostile files (docs/security.md).
+  std::function<absl::StatusOr<RiggedAsset>(std::string_view bytes, const std::string& format,
+                                            const std::string& source, const ImportLimits& limits)>
+      assimp_reader;
 };
 
 }  // namespace autorig::mesh

@@ -28,6 +28,7 @@ set(autorig_import_sources
   mesh/obj_import.cpp
   mesh/assimp_import.cpp
   mesh/import.cpp
+  mesh/asset_codec.cpp
 )
 target_sources(autorig_core PRIVATE ${autorig_import_sources})
 # The same list, absolute, for tests/fuzz/fuzz.cmake (its parser-only library).

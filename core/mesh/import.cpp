@@ -57,7 +57,8 @@ absl::StatusOr<RiggedAsset> dispatch(std::string_view bytes, const std::string& 
   if (format == "npz") return import_npz(bytes, source, limits);
   if (format == "obj") return import_obj(bytes, source, limits);
   if (format == "fbx" || format == "dae" || format == "ply" || format == "stl")
-    return import_assimp_bytes(bytes, format, source, limits);
+    return limits.assimp_reader ? limits.assimp_reader(bytes, format, source, limits)
+                                : import_assimp_bytes(bytes, format, source, limits);
   return absl::UnimplementedError(str_cat(source, ": unrecognized format (supported: glb gltf vrm fbx obj dae ply stl npz)"));
 }
 

@@ -1,11 +1,19 @@
 // Writes small seed inputs for the fuzz targets (run by tests/fuzz/run.sh):
 //   OUT/gltf/  the unit tests' skinned quad as GLB, as .gltf with a data: URI, with
-//              EXT_meshopt_compression, with KHR_mesh_quantization-style SHORT positions
+//              EXT_meshopt_compression, with KHR_draco_mesh_compression, with a sparse
+//              accessor, as VRM
+//   OUT/assimp/ that quad as FBX (binary and ASCII), COLLADA, PLY and STL, each behind the
+//              one-byte format selector of fuzz_assimp
 //   OUT/npz/   tests/fixtures/npz/*.npz as they are
 //   OUT/npy/   every member of those archives
 // usage: autorig_fuzz_seeds OUT_DIR FIXTURE_DIR
 #include "core/mesh/zip_reader.h"
+#include "tests/mesh/draco_quad.h"
 #include "tests/mesh/gltf_test_builder.h"
+
+#include <assimp/Exporter.hpp>
+#include <assimp/Importer.hpp>
+#include <assimp/scene.h>
 
 #include <meshoptimizer.h>
 
@@ -49,6 +57,35 @@ GltfBuilder meshopt_quad() {
   return g;
 }
 
+GltfBuilder sparse_quad() {
+  GltfBuilder g = autorig::mesh::testing::skinned_quad();
+  const std::vector<std::uint8_t> idx = {2};
+  const std::vector<float> val = {0.5f, 2.5f, 0};
+  const int iv = g.view(idx), vv = g.view(val);
+  g.j["accessors"][0]["sparse"] = {{"count", 1},
+                                   {"indices", {{"bufferView", iv}, {"componentType", autorig::mesh::testing::kUByte}}},
+                                   {"values", {{"bufferView", vv}}}};
+  return g;
+}
+
+// The quad through assimp's exporters; the first byte is fuzz_assimp's format selector.
+int assimp_seeds(const std::string& glb, const fs::path& dir) {
+  Assimp::Importer importer;
+  const aiScene* scene = importer.ReadFileFromMemory(glb.data(), glb.size(), 0, "glb");
+  if (scene == nullptr) return 0;
+  Assimp::Exporter exporter;
+  int written = 0;
+  const std::pair<const char*, char> formats[] = {{"fbx", 0}, {"fbxa", 0}, {"collada", 1}, {"ply", 2}, {"stl", 3}};
+  for (const auto& [format, selector] : formats) {
+    const aiExportDataBlob* blob = exporter.ExportToBlob(scene, format);
+    if (blob == nullptr) continue;
+    write(dir / (std::string("quad.") + format),
+          std::string(1, selector) + std::string(static_cast<const char*>(blob->data), blob->size));
+    ++written;
+  }
+  return written;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -61,6 +98,9 @@ int main(int argc, char** argv) {
   write(out / "gltf" / "quad.glb", quad.glb());
   write(out / "gltf" / "quad.gltf", quad.gltf_embedded());
   write(out / "gltf" / "quad_meshopt.glb", meshopt_quad().glb());
+  write(out / "gltf" / "quad_draco.glb", autorig::mesh::testing::draco_file(autorig::mesh::testing::encode_draco_quad()).glb());
+  write(out / "gltf" / "quad_sparse.glb", sparse_quad().glb());
+  const int assimp = assimp_seeds(quad.glb(), out / "assimp");
   quad.j["extensions"] = nlohmann::json::parse(R"({"VRM": {"humanoid": {"humanBones": [{"bone": "hips", "node": 0}]}}})");
   write(out / "gltf" / "quad_vrm.glb", quad.glb());
   // OBJ: every face syntax the reader accepts, negative indices, a polygon, comments.
@@ -82,6 +122,6 @@ int main(int argc, char** argv) {
       if (auto m = zip->extract(k, 1 << 20); m.ok())
         write(out / "npy" / (e.path().stem().string() + "_" + zip->members()[k].name), *m), ++members;
   }
-  std::printf("seeds: 4 gltf, 1 obj, %d npy in %s\n", members, out.c_str());
+  std::printf("seeds: 6 gltf, %d assimp, 1 obj, %d npy in %s\n", assimp, members, out.c_str());
   return 0;
 }

@@ -6,6 +6,10 @@
 #
 #   tests/fuzz/run.sh                 # 20 s per target
 #   FUZZ_SECONDS=300 tests/fuzz/run.sh fuzz_gltf
+#   FUZZ_RUNS=1000000 FUZZ_SECONDS=3600 tests/fuzz/run.sh   # 1M executions each (time as a cap)
+#
+# fuzz_assimp runs without leak detection: Debian's assimp 5.2 leaks on malformed PLY
+# (docs/security.md); every other finding still fails it.
 #
 # Corpora grow in build/fuzz/corpus/<target> (kept between runs; delete to start over).
 # To reproduce a finding:  build/fuzz/tests/fuzz_gltf build/fuzz/artifacts/crash-…
@@ -14,9 +18,10 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 build="$root/build/fuzz"
 seconds=${FUZZ_SECONDS:-20}
+runs=${FUZZ_RUNS:--1}
 jobs=${FUZZ_BUILD_JOBS:-2}
 targets=("$@")
-((${#targets[@]})) || targets=(fuzz_gltf fuzz_npz fuzz_npy fuzz_obj)
+((${#targets[@]})) || targets=(fuzz_gltf fuzz_npz fuzz_npy fuzz_obj fuzz_assimp)
 
 sanitize="-fsanitize=address,undefined -fno-sanitize-recover=undefined"
 cmake -S "$root" -B "$build" -G Ninja \
@@ -38,8 +43,9 @@ if [[ -d "$data" ]]; then  # real files too, when the shared data is beside the 
   if ((${#avatars[@]})); then cp -t "$seeds/gltf/" "${avatars[@]:0:2}"; fi
 fi
 
-declare -A seed_dir=([fuzz_gltf]=gltf [fuzz_npz]=npz [fuzz_npy]=npy [fuzz_obj]=obj)
-declare -A max_len=([fuzz_gltf]=131072 [fuzz_npz]=16384 [fuzz_npy]=4096 [fuzz_obj]=8192)
+declare -A seed_dir=([fuzz_gltf]=gltf [fuzz_npz]=npz [fuzz_npy]=npy [fuzz_obj]=obj [fuzz_assimp]=assimp)
+declare -A extra=([fuzz_assimp]=-detect_leaks=0)
+declare -A max_len=([fuzz_gltf]=131072 [fuzz_npz]=16384 [fuzz_npy]=4096 [fuzz_obj]=8192 [fuzz_assimp]=65536)
 mkdir -p "$build/artifacts"
 status=0
 for t in "${targets[@]}"; do
@@ -47,7 +53,8 @@ for t in "${targets[@]}"; do
   mkdir -p "$corpus"
   echo "== $t: ${seconds}s"
   if ! "$build/tests/$t" "$corpus" "$seeds/${seed_dir[$t]}" \
-      -max_total_time="$seconds" -max_len="${max_len[$t]}" -timeout=10 -rss_limit_mb=2048 \
+      -max_total_time="$seconds" -runs="$runs" -max_len="${max_len[$t]}" -timeout=10 -rss_limit_mb=2048 \
+      ${extra[$t]:-} \
       -artifact_prefix="$build/artifacts/$t-" -print_final_stats=1 2>"$build/$t.log"; then
     echo "!! $t failed; see $build/$t.log and $build/artifacts/" >&2
     tail -n 40 "$build/$t.log" >&2

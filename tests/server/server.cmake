@@ -19,8 +19,9 @@ autorig_test(server_test unit
   server/metrics_label_test.cpp
   server/retention_test.cpp
   server/stream_timer_test.cpp
-  server/change_feed_test.cpp)
-target_link_libraries(server_test PRIVATE autorig_server autorig::proto)
+  server/change_feed_test.cpp
+  server/assimp_sandbox_test.cpp)
+target_link_libraries(server_test PRIVATE autorig_server autorig::proto assimp::assimp)
 
 autorig_test(server_integration_test integration
   server/test_dirs.cpp

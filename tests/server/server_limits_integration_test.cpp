@@ -1,6 +1,7 @@
-// What the server keeps and how long a stream may hold it, through its gRPC API (issue 15
-// items 5 and 7): DeleteJob, DeleteArtifact, the storage quota, idle uploads cut off with
-// nothing left behind, orphan files collected at start, WatchJob's maximum age.  rig-server
+// What the server keeps and how long a request may hold it, through its gRPC API (issue 15
+// items 2, 5 and 7): DeleteJob, DeleteArtifact, the storage quota, idle uploads cut off with
+// nothing left behind, orphan files collected at start, WatchJob's maximum age, a file that
+// hangs assimp killed in its sandbox.  rig-server
 // in process on 127.0.0.1:0 (loopback, no tokens); about two seconds.
 #include "autorig/v1/rig_service.grpc.pb.h"
 #include "core/io/sha256.h"
@@ -13,6 +14,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <thread>
 
 namespace autorig::server {
@@ -36,6 +38,7 @@ class ServerLimitsTest : public ::testing::Test {
     options.config.upload_idle_timeout_ms = 300;
     options.config.max_stored_bytes = 1000;
     options.config.max_watch_ms = 300;
+    options.config.import_timeout_ms = 500;
     options.config.drain_timeout_ms = 100;
     options.config.shutdown_grace_ms = 100;
     auto server = RigServer::start(options);
@@ -196,6 +199,40 @@ TEST_F(ServerLimitsTest, AWatchOlderThanMaxWatchMsEndsUnavailable) {
   EXPECT_NE(status.error_message().find("max_watch_ms"), std::string::npos) << status.error_message();
   EXPECT_LT(std::chrono::steady_clock::now() - begin, milliseconds(5000));
   EXPECT_TRUE(serving());
+}
+
+// A 335-byte PLY on which assimp never returns (tests/fixtures/hostile, found by
+// fuzz_assimp): with two decode threads, two of these used to stop all decoding for good.
+// The answer is INVALID_ARGUMENT, not DEADLINE_EXCEEDED: the same file would time out again.
+TEST_F(ServerLimitsTest, AMeshThatHangsTheImporterIsRefusedAndDecodingGoesOn) {
+  std::ifstream in(std::string(AUTORIG_FIXTURE_DIR) + "/hostile/assimp_hang.ply", std::ios::binary);
+  std::stringstream ply;
+  ply << in.rdbuf();
+  v1::PredictRequest request;
+  request.mutable_mesh()->mutable_file()->set_data(ply.str());
+  request.mutable_mesh()->mutable_file()->set_format_hint("ply");
+  std::vector<grpc::Status> answers(3);
+  std::vector<std::thread> clients;
+  const auto begin = std::chrono::steady_clock::now();
+  for (grpc::Status& status : answers)  // more than the decode threads
+    clients.emplace_back([&] {
+      grpc::ClientContext context;
+      context.set_deadline(std::chrono::system_clock::now() + milliseconds(20000));
+      v1::PredictResponse response;
+      status = rig_->Predict(&context, request, &response);
+    });
+  for (std::thread& t : clients) t.join();
+  for (const grpc::Status& status : answers) {
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << status.error_message();
+    EXPECT_NE(status.error_message().find("import_timeout_ms"), std::string::npos) << status.error_message();
+  }
+  EXPECT_LT(std::chrono::steady_clock::now() - begin, milliseconds(10000));
+  // Decoding still works: a bad OBJ is refused by its importer at once.
+  request.mutable_mesh()->mutable_file()->set_data("v 0 0 0\nf 1 2 3\n");
+  request.mutable_mesh()->mutable_file()->set_format_hint("obj");
+  grpc::ClientContext context;
+  v1::PredictResponse response;
+  EXPECT_EQ(rig_->Predict(&context, request, &response).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
 }
 
 }  // namespace
