@@ -245,7 +245,8 @@ absl::StatusOr<v1::Job> JobStore::get(const std::string& job_id) {
   return std::move(*job);
 }
 
-absl::StatusOr<v1::ListJobsResponse> JobStore::list(v1::JobState state, int limit, const std::string& page_token) {
+absl::StatusOr<v1::ListJobsResponse> JobStore::list(v1::JobState state, int limit, const std::string& page_token,
+                                                     std::size_t max_bytes) {
   std::int64_t after_ms = 0;
   std::string after_id;
   if (!page_token.empty()) {
@@ -264,19 +265,21 @@ absl::StatusOr<v1::ListJobsResponse> JobStore::list(v1::JobState state, int limi
   if (!page_token.empty()) q.bind(2, after_ms).bind(3, after_id);
   q.bind(4, static_cast<std::int64_t>(limit) + 1);
   v1::ListJobsResponse response;
+  std::size_t bytes = 0;
   for (;;) {
     AR_ASSIGN_OR_RETURN(bool row, q.step());
     if (!row) break;
-    if (response.jobs_size() == limit) {
-      const v1::Job& last = response.jobs(limit - 1);
+    v1::Job job = job_from_row(q);
+    AR_ASSIGN_OR_RETURN(std::vector<v1::Artifact> artifacts, job_artifacts(job.id()));
+    for (auto& a : artifacts) *job.add_artifacts() = std::move(a);
+    const std::size_t size = job.ByteSizeLong();
+    if (response.jobs_size() == limit || (response.jobs_size() > 0 && bytes + size > max_bytes)) {
+      const v1::Job& last = response.jobs(response.jobs_size() - 1);
       response.set_next_page_token(absl::StrCat(last.created_unix_ms(), "/", last.id()));
       break;
     }
-    *response.add_jobs() = job_from_row(q);
-  }
-  for (v1::Job& job : *response.mutable_jobs()) {
-    AR_ASSIGN_OR_RETURN(std::vector<v1::Artifact> artifacts, job_artifacts(job.id()));
-    for (auto& a : artifacts) *job.add_artifacts() = std::move(a);
+    bytes += size;
+    *response.add_jobs() = std::move(job);
   }
   return response;
 }

@@ -95,8 +95,11 @@ class JobStore {
   absl::StatusOr<SubmitResult> submit(const std::string& idempotency_key, const v1::JobSpec& spec, int max_attempts,
                                       const v1::JobSpec* requested = nullptr);
   absl::StatusOr<v1::Job> get(const std::string& job_id);
-  // Newest first; `page_token` is the previous response's next_page_token.
-  absl::StatusOr<v1::ListJobsResponse> list(v1::JobState state, int limit, const std::string& page_token);
+  // Newest first; `page_token` is the previous response's next_page_token.  A page also
+  // ends before its jobs (specs, artifacts) weigh more than `max_bytes` (at least one job):
+  // a spec's config_json may be megabytes, and 1000 of them must not be built at once.
+  absl::StatusOr<v1::ListJobsResponse> list(v1::JobState state, int limit, const std::string& page_token,
+                                            std::size_t max_bytes = 16u << 20);
   // QUEUED → CANCELLED now; RUNNING → cancel flag (delivered by heartbeats); ended → unchanged.
   absl::StatusOr<v1::Job> cancel(const std::string& job_id, const std::string& reason);
   absl::StatusOr<std::vector<v1::JobEvent>> events_after(const std::string& job_id, std::uint64_t after_sequence,

@@ -234,6 +234,31 @@ TEST_F(JobStoreTest, ListPagesNewestFirstAndFiltersByState) {
   EXPECT_EQ(store->list(v1::JOB_STATE_UNSPECIFIED, 3, "garbage").status().code(), absl::StatusCode::kInvalidArgument);
 }
 
+// Jobs with megabyte config_json: a page ends at the byte budget, not at 1000 specs, and the
+// pages still cover every job once.
+TEST_F(JobStoreTest, ListPagesStopAtTheirByteBudget) {
+  auto store = open();
+  std::vector<std::string> ids;
+  for (int i = 0; i < 5; ++i) {
+    clock_.advance(std::chrono::milliseconds(10));
+    v1::JobSpec spec = train_spec();
+    spec.mutable_train()->set_config_json("{\"note\": \"" + std::string(1 << 20, 'x') + "\"}");
+    ids.push_back(store->submit("big" + std::to_string(i), spec, 3)->job.id());
+  }
+  std::vector<std::string> seen;
+  std::string token;
+  for (int page = 0; page < 10; ++page) {
+    auto response = store->list(v1::JOB_STATE_UNSPECIFIED, 1000, token, 2u << 20);
+    ASSERT_TRUE(response.ok()) << response.status();
+    EXPECT_LE(response->jobs_size(), 2) << "1 MiB specs in a 2 MiB page";
+    EXPECT_GE(response->jobs_size(), 1) << "a page always holds one job";
+    for (const auto& job : response->jobs()) seen.push_back(job.id());
+    token = response->next_page_token();
+    if (token.empty()) break;
+  }
+  EXPECT_EQ(seen, (std::vector<std::string>{ids[4], ids[3], ids[2], ids[1], ids[0]}));
+}
+
 TEST_F(JobStoreTest, CancelQueuedNowRunningByFlag) {
   auto store = open();
   auto queued = store->submit("a", train_spec(), 3);
