@@ -19,12 +19,16 @@ if(AUTORIG_FUZZ)
   target_link_libraries(autorig_fuzz_parsers
     PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json absl::status absl::statusor
     PRIVATE ZLIB::ZLIB TinyGLTF::TinyGLTF meshoptimizer::meshoptimizer draco::draco assimp::assimp autorig::warnings)
-  foreach(target fuzz_gltf fuzz_npz fuzz_npy fuzz_obj fuzz_assimp)
+  # The checkpoint loader and what it needs of core/nn.
+  add_library(autorig_fuzz_checkpoint STATIC
+    ${PROJECT_SOURCE_DIR}/core/nn/checkpoint.cpp ${PROJECT_SOURCE_DIR}/core/nn/optimizer.cpp)
+  target_link_libraries(autorig_fuzz_checkpoint PUBLIC autorig_fuzz_parsers PRIVATE ZLIB::ZLIB autorig::warnings)
+  foreach(target fuzz_gltf fuzz_npz fuzz_npy fuzz_obj fuzz_assimp fuzz_checkpoint)
     add_executable(${target} fuzz/${target}.cpp)
-    target_link_libraries(${target} PRIVATE autorig_fuzz_parsers autorig::warnings)
+    target_link_libraries(${target} PRIVATE autorig_fuzz_parsers autorig_fuzz_checkpoint ZLIB::ZLIB autorig::warnings)
     target_compile_options(${target} PRIVATE -fsanitize=fuzzer)
     target_link_options(${target} PRIVATE -fsanitize=fuzzer)
   endforeach()
   add_executable(autorig_fuzz_seeds fuzz/make_seeds.cpp)
-  target_link_libraries(autorig_fuzz_seeds PRIVATE autorig_fuzz_parsers meshoptimizer::meshoptimizer draco::draco assimp::assimp)
+  target_link_libraries(autorig_fuzz_seeds PRIVATE autorig_fuzz_parsers autorig_fuzz_checkpoint meshoptimizer::meshoptimizer draco::draco assimp::assimp)
 endif()

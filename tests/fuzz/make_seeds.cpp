@@ -2,12 +2,15 @@
 //   OUT/gltf/  the unit tests' skinned quad as GLB, as .gltf with a data: URI, with
 //              EXT_meshopt_compression, with KHR_draco_mesh_compression, with a sparse
 //              accessor, as VRM
+//   OUT/checkpoint/ a two-tensor checkpoint (float32 with Adam moments, and float16) in
+//              fuzz_checkpoint's layout: header JSON, a 0 byte, the blocks
 //   OUT/assimp/ that quad as FBX (binary and ASCII), COLLADA, PLY and STL, each behind the
 //              one-byte format selector of fuzz_assimp
 //   OUT/npz/   tests/fixtures/npz/*.npz as they are
 //   OUT/npy/   every member of those archives
 // usage: autorig_fuzz_seeds OUT_DIR FIXTURE_DIR
 #include "core/mesh/zip_reader.h"
+#include "core/nn/checkpoint.h"
 #include "tests/mesh/draco_quad.h"
 #include "tests/mesh/gltf_test_builder.h"
 
@@ -86,6 +89,39 @@ int assimp_seeds(const std::string& glb, const fs::path& dir) {
   return written;
 }
 
+int checkpoint_seeds(const fs::path& dir) {
+  autorig::nn::CheckpointData d;
+  d.model_config = {{"model", "ptcnn-skin"}, {"seed", 1}};
+  d.params = {{"w", 2, 3}, {"b", 3, 1}};
+  d.param_values = {1, 2, 3, 4, 5, 6, 0.5f, -0.5f, 0};
+  d.buffers = {{"mean", 3, 1}};
+  d.buffer_values = {0, 1, 2};
+  d.optimizer.name = "adamw";
+  d.optimizer.step = 7;
+  d.optimizer.m.assign(9, 0.1f);
+  d.optimizer.v.assign(9, 0.01f);
+  d.metrics = {{"j2j", 0.01}};
+  int written = 0;
+  for (const auto storage : {autorig::nn::StorageDtype::kFloat32, autorig::nn::StorageDtype::kFloat16}) {
+    d.param_storage = storage;
+    const fs::path tmp = dir / "tmp.ckpt";
+    fs::create_directories(dir);
+    if (!autorig::nn::save_checkpoint(tmp.string(), d).ok()) continue;
+    std::ifstream in(tmp, std::ios::binary);
+    std::stringstream s;
+    s << in.rdbuf();
+    const std::string file = s.str();
+    fs::remove(tmp);
+    std::uint64_t header_len = 0;
+    for (int i = 0; i < 8; ++i) header_len |= static_cast<std::uint64_t>(static_cast<unsigned char>(file[12 + i])) << (8 * i);
+    const std::string header = file.substr(24, header_len), blocks = file.substr(24 + header_len);
+    write(dir / (storage == autorig::nn::StorageDtype::kFloat32 ? "float32" : "float16"),
+          header + std::string(1, '\0') + blocks);
+    ++written;
+  }
+  return written;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -101,6 +137,7 @@ int main(int argc, char** argv) {
   write(out / "gltf" / "quad_draco.glb", autorig::mesh::testing::draco_file(autorig::mesh::testing::encode_draco_quad()).glb());
   write(out / "gltf" / "quad_sparse.glb", sparse_quad().glb());
   const int assimp = assimp_seeds(quad.glb(), out / "assimp");
+  const int checkpoints = checkpoint_seeds(out / "checkpoint");
   quad.j["extensions"] = nlohmann::json::parse(R"({"VRM": {"humanoid": {"humanBones": [{"bone": "hips", "node": 0}]}}})");
   write(out / "gltf" / "quad_vrm.glb", quad.glb());
   // OBJ: every face syntax the reader accepts, negative indices, a polygon, comments.
@@ -122,6 +159,7 @@ int main(int argc, char** argv) {
       if (auto m = zip->extract(k, 1 << 20); m.ok())
         write(out / "npy" / (e.path().stem().string() + "_" + zip->members()[k].name), *m), ++members;
   }
-  std::printf("seeds: 6 gltf, %d assimp, 1 obj, %d npy in %s\n", assimp, members, out.c_str());
+  std::printf("seeds: 6 gltf, %d assimp, %d checkpoint, 1 obj, %d npy in %s\n", assimp, checkpoints, members,
+              out.c_str());
   return 0;
 }
