@@ -34,6 +34,8 @@ class UploadReactor : public grpc::ServerReadReactor<Request> {
       return;
     }
     // A silent client is cancelled (the pending read then ends, and complete() finishes).
+    // The id is chosen now, so the timer's thread only reads it.
+    artifact_id_ = ctx_.ids.next("art");
     const auto idle = std::chrono::milliseconds(ctx_.config.upload_idle_timeout_ms);
     timer_id_ = ctx_.stream_timer.add(idle, [this, idle] {
       spdlog::warn("event=upload_idle_timeout artifact={} idle_ms={} bytes={}", artifact_id_, idle.count(),
@@ -94,7 +96,6 @@ class UploadReactor : public grpc::ServerReadReactor<Request> {
                                                        ctx_.config.max_upload_bytes, " bytes (max_upload_bytes)"));
     AR_RETURN_IF_ERROR(ctx_.retention.admit_upload(total_bytes));
     expected_bytes_ = total_bytes;
-    artifact_id_ = ctx_.ids.next("art");
     AR_ASSIGN_OR_RETURN(writer_, ctx_.files.create(artifact_id_, total_bytes));
     return absl::OkStatus();
   }

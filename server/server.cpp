@@ -77,8 +77,8 @@ struct RigServer::Parts {
   // Job changes handled off the committing thread (declared after the store: stops first).
   std::unique_ptr<ChangeFeed> changes;
   std::unique_ptr<TaskPool> decode_pool;
-  StreamTimer stream_timer;
-  SandboxLimits import_sandbox;  // outlives the services' streams (grpc_server is destroyed first)
+  StreamTimer stream_timer;  // outlives the services' streams (grpc_server is destroyed first)
+  SandboxLimits import_sandbox;
   std::atomic<bool> draining{false};
   std::unique_ptr<RigServiceImpl> rig_service;
   std::unique_ptr<WorkerServiceImpl> worker_service;
