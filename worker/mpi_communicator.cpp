@@ -1,6 +1,8 @@
 #include "worker/mpi_communicator.h"
 
 #include <algorithm>
+#include <chrono>
+#include <thread>
 #include <cstdint>
 #include <stdexcept>
 
@@ -60,9 +62,27 @@ void MpiCommunicator::broadcast(std::span<float> data, int root) {
   bcast_pieces(data.data(), data.size(), MPI_FLOAT, sizeof(float), root, comm_, max_piece_);
 }
 
+// The size goes first, by a nonblocking broadcast that receivers poll with growing sleeps:
+// a pool waiting for work sits here, and a blocking MPI_Bcast busy-polls (Open MPI spins),
+// so an idle rank burnt a whole core.  Spinning for the first 200 µs keeps a busy pool's
+// latency; after that a new message waits at most 2 ms.
 void MpiCommunicator::broadcast(std::string& bytes, int root) {
   std::uint64_t n = bytes.size();
-  MPI_Bcast(&n, 1, MPI_UINT64_T, root, comm_);
+  MPI_Request request;
+  MPI_Ibcast(&n, 1, MPI_UINT64_T, root, comm_, &request);
+  if (rank_ == root) {
+    MPI_Wait(&request, MPI_STATUS_IGNORE);
+  } else {
+    const auto start = std::chrono::steady_clock::now();
+    auto nap = std::chrono::microseconds(50);
+    for (int done = 0;;) {
+      MPI_Test(&request, &done, MPI_STATUS_IGNORE);
+      if (done) break;
+      if (std::chrono::steady_clock::now() - start < std::chrono::microseconds(200)) continue;
+      std::this_thread::sleep_for(nap);
+      nap = std::min<std::chrono::microseconds>(nap * 2, std::chrono::milliseconds(2));
+    }
+  }
   if (rank_ != root) bytes.resize(n);
   bcast_pieces(bytes.data(), n, MPI_BYTE, 1, root, comm_, max_piece_);
 }

@@ -5,6 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
+#include <ctime>
+#include <thread>
+
 #include <cstdio>
 #include <numeric>
 #include <string>
@@ -78,6 +82,22 @@ TEST_P(MpiCommunicatorTest, BroadcastStringResizesReceivers) {
   std::string empty = comm.rank() == 0 ? "" : "stale";
   comm.broadcast(empty, 0);
   EXPECT_EQ(empty, "");
+}
+
+// A rank waiting for the next message (a pool with no work) sleeps instead of spinning: over
+// 600 ms of waiting its thread used under 150 ms of CPU (a spinning MPI_Bcast uses ~600).
+TEST_P(MpiCommunicatorTest, AWaitingReceiverDoesNotSpin) {
+  std::string message = "work";
+  timespec before{}, after{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &before);
+  if (comm.rank() == 0) std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  comm.broadcast(message, 0);
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &after);
+  const double cpu = static_cast<double>(after.tv_sec - before.tv_sec) + 1e-9 * static_cast<double>(after.tv_nsec - before.tv_nsec);
+  EXPECT_EQ(message, "work");
+  if (comm.rank() != 0) {
+    EXPECT_LT(cpu, 0.15) << "rank " << comm.rank() << " spun while waiting";
+  }
 }
 
 TEST_P(MpiCommunicatorTest, GatherVariableSizesInRankOrder) {
