@@ -46,6 +46,7 @@ fi
 
 declare -A seed_dir=([fuzz_gltf]=gltf [fuzz_npz]=npz [fuzz_npy]=npy [fuzz_obj]=obj [fuzz_assimp]=assimp [fuzz_checkpoint]=checkpoint)
 declare -A extra=([fuzz_assimp]="-detect_leaks=0 -fork=1 -ignore_timeouts=1")
+declare -A asan_env=([fuzz_assimp]="ASAN_OPTIONS=detect_leaks=0")  # fork mode's children exit with LSan on
 declare -A max_len=([fuzz_gltf]=131072 [fuzz_npz]=16384 [fuzz_npy]=4096 [fuzz_obj]=8192 [fuzz_assimp]=65536 [fuzz_checkpoint]=16384)
 mkdir -p "$build/artifacts"
 status=0
@@ -53,7 +54,7 @@ for t in "${targets[@]}"; do
   corpus="$build/corpus/$t"
   mkdir -p "$corpus"
   echo "== $t: ${seconds}s"
-  if ! "$build/tests/$t" "$corpus" "$seeds/${seed_dir[$t]}" \
+  if ! env ${asan_env[$t]:-} "$build/tests/$t" "$corpus" "$seeds/${seed_dir[$t]}" \
       -max_total_time="$seconds" -runs="$runs" -max_len="${max_len[$t]}" -timeout=10 -rss_limit_mb=2048 \
       ${extra[$t]:-} \
       -artifact_prefix="$build/artifacts/$t-" -print_final_stats=1 2>"$build/$t.log"; then
