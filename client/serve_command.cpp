@@ -174,6 +174,9 @@ int run_serve(const std::vector<std::string>& args) {
   spdlog::info("event=serve_start server_bin={} worker_bin={} data={}", server_bin, worker_bin, data);
   SpawnOptions spawn_options;
   spawn_options.stdout_to_stderr = true;
+  // A `rigctl serve` killed hard takes rig-server and mpirun with it (and mpirun's ranks die
+  // with mpirun, rig_worker.cpp): no orphan pool keeps a core busy.
+  spawn_options.die_with_parent = true;
   ChildProcess server = ChildProcess::spawn(server_argv, spawn_options);
 
   // The port it listens on, then health SERVING.

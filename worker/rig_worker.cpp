@@ -15,6 +15,7 @@
 #include <fstream>
 #include <iostream>
 #include <pthread.h>
+#include <sys/prctl.h>
 #include <thread>
 #include <unistd.h>
 
@@ -69,6 +70,10 @@ int main(int argc, char** argv) {
   sigaddset(&signals, SIGTERM);
   sigaddset(&signals, SIGINT);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  // Under mpirun, a rank outlives nothing: if mpirun is killed hard it cannot stop its ranks,
+  // and they would retry the server for ever, one of them spinning.  (Started by hand, a
+  // worker does not die with its shell.)
+  if (std::getenv("OMPI_COMM_WORLD_SIZE") != nullptr) ::prctl(PR_SET_PDEATHSIG, SIGKILL);
 
   MpiSession mpi(&argc, &argv);
   MpiCommunicator comm;

@@ -14,6 +14,7 @@ autorig_test(service_e2e_test integration
   integration/job_events.cpp
   integration/predict_e2e_test.cpp
   integration/limits_e2e_test.cpp
+  integration/serve_e2e_test.cpp
   integration/jobs_e2e_test.cpp
   integration/prometheus_e2e_test.cpp
   integration/batch_predict_e2e_test.cpp

@@ -142,9 +142,9 @@ void LiveService::stop_server() {
 
 void LiveService::stop_workers() { pool_.stop(std::chrono::seconds(10)); }
 
-bool LiveService::kill_worker_rank(int which) {
+std::map<int, pid_t> LiveService::worker_rank_pids() const {
   // Ranks are children of our mpirun; OMPI_COMM_WORLD_RANK in their environment says which.
-  const std::string want = "OMPI_COMM_WORLD_RANK=" + std::to_string(which);
+  std::map<int, pid_t> ranks;
   for (const auto& entry : fs::directory_iterator("/proc")) {
     const std::string pid = entry.path().filename().string();
     if (pid.empty() || !std::all_of(pid.begin(), pid.end(), ::isdigit)) continue;
@@ -158,15 +158,21 @@ bool LiveService::kill_worker_rank(int which) {
     if (ppid != pool_.pid()) continue;
     const std::string env = read_text(entry.path().string() + "/environ");
     std::istringstream vars(env);
-    for (std::string var; std::getline(vars, var, '\0');) {
-      if (var == want) {
-        ::kill(std::stoi(pid), SIGKILL);
-        return true;
-      }
-    }
+    for (std::string var; std::getline(vars, var, '\0');)
+      if (var.rfind("OMPI_COMM_WORLD_RANK=", 0) == 0) ranks[std::stoi(var.substr(21))] = std::stoi(pid);
   }
-  return false;
+  return ranks;
 }
+
+bool LiveService::kill_worker_rank(int which) {
+  const std::map<int, pid_t> ranks = worker_rank_pids();
+  const auto it = ranks.find(which);
+  if (it == ranks.end()) return false;
+  ::kill(it->second, SIGKILL);
+  return true;
+}
+
+void LiveService::kill_pool_launcher() { ::kill(pool_.pid(), SIGKILL); }
 
 bool LiveService::workers_exited() { return !pool_.running(); }
 bool LiveService::server_running() { return server_.running(); }

@@ -6,7 +6,10 @@
 #include "client/service_client.h"
 #include "client/subprocess.h"
 
+#include <sys/types.h>
+
 #include <chrono>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -33,8 +36,12 @@ class LiveService {
   void kill_server();    // SIGKILL, reaped
   void stop_server();    // SIGTERM (graceful), reaped
   void stop_workers();   // the pool's process group, SIGTERM then SIGKILL
+  // The rig-worker ranks (children of our mpirun) by rank.
+  std::map<int, pid_t> worker_rank_pids() const;
   // SIGKILL of one rig-worker rank (a child of our mpirun); false if none was found.
   bool kill_worker_rank(int which = 1);
+  // SIGKILL of mpirun itself, which then cannot stop its ranks.
+  void kill_pool_launcher();
   // True once mpirun has exited (after a rank died, MPI takes the rest down).
   bool workers_exited();
   bool server_running();
