@@ -89,7 +89,13 @@ std::string describe_status(const grpc::Status& status, const std::string& what,
                                   : " (the server rejected the token given by --token / AUTORIG_TOKEN)");
       break;
     case grpc::StatusCode::RESOURCE_EXHAUSTED:
-      m << " (the server is at a limit: retry later, or send less)";
+      // gRPC's own size refusal ("Received message larger than max (N vs. M)"): retrying the
+      // same bytes cannot help, but the streamed batch path takes files up to max_upload_bytes.
+      if (status.error_message().find("larger than max") != std::string::npos)
+        m << " (the request is over the server's max_message_bytes: rig the file as a batch job, `rigctl "
+             "predict-job FILE`, which streams it, or raise rig-server --max-message-bytes)";
+      else
+        m << " (the server is at a limit: retry later, or send less)";
       break;
     case grpc::StatusCode::UNIMPLEMENTED:
       m << " (the server at " << options.server << " does not offer this call: an older rig-server?)";

@@ -222,6 +222,13 @@ TEST(ServiceClient, MessagesSayWhatToDo) {
   const std::string m = describe_status({grpc::StatusCode::INVALID_ARGUMENT, "mesh: no faces"}, "Predict a.obj", o);
   EXPECT_NE(m.find("Predict a.obj"), std::string::npos);
   EXPECT_NE(m.find("mesh: no faces"), std::string::npos);
+  // A message over the size limit cannot be retried into success: the hint names the way that can.
+  const std::string big = describe_status(
+      {grpc::StatusCode::RESOURCE_EXHAUSTED, "Received message larger than max (71000000 vs. 67108864)"}, "Predict", o);
+  EXPECT_NE(big.find("predict-job"), std::string::npos) << big;
+  EXPECT_EQ(big.find("retry later"), std::string::npos) << big;
+  EXPECT_NE(describe_status({grpc::StatusCode::RESOURCE_EXHAUSTED, "predict queue is full"}, "Predict", o).find("retry later"),
+            std::string::npos);
 }
 
 TEST(ServiceClient, ConnectionFlagsAreTakenFromAnywhereAndTheEnvironmentFillsIn) {
