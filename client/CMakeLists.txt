@@ -18,7 +18,7 @@ add_executable(rigctl rigctl.cpp
   synth_command.cpp
   render_command.cpp ortho_render.cpp
   convert_command.cpp
-  predict_command.cpp
+  predict_command.cpp predict_by_reference.cpp
   serve_command.cpp
   job_commands.cpp
   plot_command.cpp

@@ -1,6 +1,7 @@
 #include "client/predict_command.h"
 
 #include "client/flag_value.h"
+#include "client/predict_by_reference.h"
 #include "client/predict_output.h"
 #include "client/service_client.h"
 #include "client/synth_command.h"
@@ -136,7 +137,17 @@ Outcome predict_one(ServiceClient& client, const PredictConfig& c, const fs::pat
 
     v1::PredictResponse response;
     auto ctx = client.context();
-    client.check(client.stub().Predict(ctx.get(), request, &response), "Predict " + mesh.string());
+    const grpc::Status status = client.stub().Predict(ctx.get(), request, &response);
+    if (is_message_size_refusal(status)) {
+      spdlog::info("{}: {} bytes are over the server's message limit; sending it by reference (a batch job)",
+                   mesh.string(), file->data().size());
+      out.json["via_job"] = predict_by_reference(client, file->data(), file->format_hint(), request.options(),
+                                                 {glb_out, npy_out});
+      if (!glb_out.empty()) out.json[fbx ? "fbx" : "glb"] = glb_out;
+      if (!npy_out.empty()) out.json["npy"] = npy_out;
+      return out;
+    }
+    client.check(status, "Predict " + mesh.string());
     out.json.update(response_summary(response));
     if (fbx) {
       if (response.fbx().empty())

@@ -1,0 +1,120 @@
+#include "client/predict_by_reference.h"
+
+#include "client/artifact_commands.h"
+#include "client/job_commands.h"
+#include "client/predict_job_command.h"
+#include "client/predict_output.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+namespace autorig::client {
+namespace {
+
+namespace fs = std::filesystem;
+namespace v1 = autorig::v1;
+
+// A scratch directory removed on every way out.
+struct Scratch {
+  fs::path dir;
+  Scratch() {
+    std::string tmpl = (fs::temp_directory_path() / "rigctl-predict-XXXXXX").string();
+    if (::mkdtemp(tmpl.data()) == nullptr) throw CommandError(exit_code::kFailure, "cannot create a temporary directory");
+    dir = tmpl;
+  }
+  ~Scratch() {
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+  }
+};
+
+v1::Job wait_for_end(ServiceClient& client, const std::string& job_id) {
+  for (auto nap = std::chrono::milliseconds(100);; nap = std::min(nap * 2, std::chrono::milliseconds(2000))) {
+    v1::GetJobRequest request;
+    request.set_job_id(job_id);
+    v1::Job job;
+    auto ctx = client.context();
+    client.check(client.stub().GetJob(ctx.get(), request, &job), "GetJob " + job_id);
+    if (job.state() == v1::JOB_STATE_SUCCEEDED || job.state() == v1::JOB_STATE_FAILED ||
+        job.state() == v1::JOB_STATE_CANCELLED)
+      return job;
+    std::this_thread::sleep_for(nap);
+  }
+}
+
+void best_effort_delete(ServiceClient& client, const std::string& job_id, const std::string& dataset_id) {
+  v1::DeleteJobRequest job;
+  job.set_job_id(job_id);
+  v1::DeleteJobResponse ignored_job;
+  auto ctx = client.context();
+  (void)client.stub().DeleteJob(ctx.get(), job, &ignored_job);
+  v1::DeleteArtifactRequest dataset;
+  dataset.set_artifact_id(dataset_id);
+  v1::DeleteArtifactResponse ignored_dataset;
+  auto ctx2 = client.context();
+  (void)client.stub().DeleteArtifact(ctx2.get(), dataset, &ignored_dataset);
+}
+
+}  // namespace
+
+bool is_message_size_refusal(const grpc::Status& status) {
+  return status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED &&
+         status.error_message().find("larger than max") != std::string::npos;
+}
+
+std::string predict_by_reference(ServiceClient& client, const std::string& bytes, const std::string& file_name,
+                                 const v1::PredictOptions& options, const ReferenceOutputs& outputs) {
+  Scratch scratch;
+  const fs::path input = scratch.dir / fs::path(file_name).filename();
+  write_bytes(input.string(), bytes);
+  const v1::Artifact dataset = upload_dataset(client, input.string());
+  fs::remove(input);
+
+  v1::SubmitJobRequest request;
+  request.set_idempotency_key(random_idempotency_key("rigctl-predict-"));
+  v1::BatchPredictJobSpec& spec = *request.mutable_spec()->mutable_batch_predict();
+  spec.set_dataset_id(dataset.id());
+  *spec.mutable_options() = options;
+  const bool fbx = fs::path(outputs.glb_out).extension() == ".fbx";
+  if (!outputs.glb_out.empty()) spec.mutable_options()->set_return_glb(true);
+  if (fbx) spec.mutable_options()->set_output_format(v1::OUTPUT_FORMAT_FBX);
+  const std::string job_id = submit_job(client, request).job_id();
+  const v1::Job end = wait_for_end(client, job_id);
+  if (end.state() != v1::JOB_STATE_SUCCEEDED)
+    throw CommandError(exit_code::kJobNotSucceeded, "the batch job " + job_id + " that rigs " + file_name + " ended " +
+                                                  v1::JobState_Name(end.state()) + ": " + end.error());
+  const v1::Artifact* result = nullptr;
+  for (const v1::Artifact& a : end.artifacts())
+    if (a.kind() == "result") result = &a;
+  if (result == nullptr) throw CommandError(exit_code::kFailure, "the batch job " + job_id + " has no result archive");
+  const fs::path archive = scratch.dir / "results.zip", unpacked = scratch.dir / "results";
+  download_artifact(client, result->id(), archive.string());
+  unpack_archive(archive.string(), unpacked.string());
+
+  // The archive holds <stem>/… (the npy layout), <stem>.glb or .fbx, and results.json.
+  bool rigged_file = false, layout = false;
+  for (const auto& entry : fs::directory_iterator(unpacked)) {
+    const fs::path& p = entry.path();
+    if (entry.is_directory() && !outputs.npy_out.empty()) {
+      fs::create_directories(outputs.npy_out);
+      for (const auto& member : fs::directory_iterator(p))
+        fs::copy_file(member.path(), fs::path(outputs.npy_out) / member.path().filename(),
+                      fs::copy_options::overwrite_existing);
+      layout = true;
+    } else if ((p.extension() == ".glb" || p.extension() == ".fbx") && !outputs.glb_out.empty()) {
+      fs::copy_file(p, outputs.glb_out, fs::copy_options::overwrite_existing);
+      rigged_file = true;
+    }
+  }
+  if ((!outputs.glb_out.empty() && !rigged_file) || (!outputs.npy_out.empty() && !layout))
+    throw CommandError(exit_code::kFailure, "the batch job " + job_id + "'s results miss " + file_name +
+                                                " (see results.json of artifact " + result->id() + ")");
+  best_effort_delete(client, job_id, dataset.id());
+  return job_id;
+}
+
+}  // namespace autorig::client
