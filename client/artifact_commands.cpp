@@ -24,6 +24,7 @@ namespace fs = std::filesystem;
 namespace v1 = autorig::v1;
 
 constexpr std::size_t kChunkBytes = 1 << 20;  // well under gRPC's default 4 MB message limit
+constexpr std::size_t kSmallChunkBytes = 32 << 10;  // under the smallest max_message_bytes (64 KiB)
 
 bool retryable_stream(grpc::StatusCode code) {
   return code == grpc::StatusCode::UNAVAILABLE || code == grpc::StatusCode::INTERNAL ||
@@ -38,24 +39,21 @@ void print_artifact(const v1::Artifact& a) {
 
 }  // namespace
 
-v1::Artifact upload_dataset(ServiceClient& client, const std::string& path, const std::string& name) {
-  std::error_code ec;
-  const auto size = fs::file_size(path, ec);
-  if (ec) throw CommandError(exit_code::kNotFound, path + ": " + ec.message());
-  const std::string digest = sha256_file(path);  // first pass: the header carries it
+namespace {
+
+// One UploadDataset stream of the file in chunks of `chunk_bytes`.
+grpc::Status upload_once(ServiceClient& client, const std::string& path, const std::string& name, std::uint64_t size,
+                         const std::string& digest, std::size_t chunk_bytes, v1::UploadDatasetResponse& response) {
   std::ifstream f(path, std::ios::binary);
   if (!f) throw CommandError(exit_code::kFailure, path + ": cannot open");
-
   auto ctx = client.context(0);
-  v1::UploadDatasetResponse response;
   auto writer = client.stub().UploadDataset(ctx.get(), &response);
   v1::UploadDatasetRequest header;
   header.mutable_header()->set_name(name.empty() ? fs::path(path).filename().string() : name);
   header.mutable_header()->set_total_bytes(size);
   header.mutable_header()->set_sha256(digest);
   bool open = writer->Write(header);
-  std::string buf(kChunkBytes, '\0');
-  std::uint64_t sent = 0;
+  std::string buf(chunk_bytes, '\0');
   while (open && f) {
     f.read(buf.data(), static_cast<std::streamsize>(buf.size()));
     const auto n = static_cast<std::size_t>(f.gcount());
@@ -63,11 +61,30 @@ v1::Artifact upload_dataset(ServiceClient& client, const std::string& path, cons
     v1::UploadDatasetRequest chunk;
     chunk.set_chunk(buf.data(), n);
     open = writer->Write(chunk);  // false: the server ended the call (its status says why)
-    sent += n;
   }
   writer->WritesDone();
-  client.check(writer->Finish(), "UploadDataset " + path);
-  spdlog::info("event=uploaded file={} bytes={} artifact={}", path, sent, response.artifact().id());
+  return writer->Finish();
+}
+
+}  // namespace
+
+v1::Artifact upload_dataset(ServiceClient& client, const std::string& path, const std::string& name) {
+  std::error_code ec;
+  const auto size = fs::file_size(path, ec);
+  if (ec) throw CommandError(exit_code::kNotFound, path + ": " + ec.message());
+  const std::string digest = sha256_file(path);  // first pass: the header carries it
+  v1::UploadDatasetResponse response;
+  grpc::Status status = upload_once(client, path, name, size, digest, kChunkBytes, response);
+  // A server whose max_message_bytes is below our chunk (it may be as low as 64 KiB) refuses
+  // the first chunk; the whole upload then goes again in chunks that fit any server.
+  if (status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED &&
+      status.error_message().find("larger than max") != std::string::npos) {
+    spdlog::info("event=upload_retry file={} chunk_bytes={} reason=\"the server's message limit\"", path, kSmallChunkBytes);
+    response.Clear();
+    status = upload_once(client, path, name, size, digest, kSmallChunkBytes, response);
+  }
+  client.check(status, "UploadDataset " + path);
+  spdlog::info("event=uploaded file={} bytes={} artifact={}", path, size, response.artifact().id());
   return response.artifact();
 }
 

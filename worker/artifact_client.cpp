@@ -9,6 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include <filesystem>
+#include <algorithm>
 #include <fstream>
 
 namespace autorig::worker {
@@ -149,8 +150,14 @@ absl::StatusOr<std::string> ArtifactClient::fetch(const std::string& artifact_id
   return final_path.string();
 }
 
+void ArtifactClient::fit_uploads_to(std::uint64_t server_max_message_bytes) {
+  // Half the limit leaves room for the header and framing; never above 1 MiB.
+  if (server_max_message_bytes > 0)
+    upload_chunk_ = static_cast<std::size_t>(std::clamp<std::uint64_t>(server_max_message_bytes / 2, 4096, 1 << 20));
+}
+
 absl::StatusOr<v1::Artifact> ArtifactClient::upload(const v1::JobArtifactHeader& header_in, const std::string& path) {
-  constexpr std::size_t kChunk = 1 << 20;
+  const std::size_t kChunk = upload_chunk_;
   v1::JobArtifactHeader header = header_in;
   {
     std::ifstream in(path, std::ios::binary);

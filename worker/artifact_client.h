@@ -28,6 +28,8 @@ class ArtifactClient final : public ArtifactFetcher {
   const v1::Artifact* described(const std::string& artifact_id) const;
 
   absl::StatusOr<v1::Artifact> upload(const v1::JobArtifactHeader& header_without_size, const std::string& path);
+  // Upload chunks stay well inside the server's message limit (Register tells it).
+  void fit_uploads_to(std::uint64_t server_max_message_bytes);
 
  private:
   std::optional<v1::Artifact> describe(const std::string& artifact_id, std::uint64_t size);
@@ -36,6 +38,7 @@ class ArtifactClient final : public ArtifactFetcher {
   std::string cache_dir_;
   const StopFlag& stop_;
   std::uint64_t max_bytes_;
+  std::size_t upload_chunk_ = 1 << 20;
   std::map<std::string, v1::Artifact> described_;
 };
 

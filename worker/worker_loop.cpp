@@ -80,6 +80,7 @@ absl::Status Coordinator::register_pool() {
   worker_id_ = response.worker_id();
   if (response.max_batch_size() > 0) options_.batch.max_batch_size = response.max_batch_size();
   server_max_message_bytes_ = response.max_message_bytes();
+  artifacts_.fit_uploads_to(server_max_message_bytes_);
   auto interval = options_.heartbeat_override.count() > 0
                       ? options_.heartbeat_override
                       : std::chrono::milliseconds(std::max<std::uint32_t>(response.heartbeat_interval_ms(), 100));

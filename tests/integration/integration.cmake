@@ -15,6 +15,7 @@ autorig_test(service_e2e_test integration
   integration/predict_e2e_test.cpp
   integration/limits_e2e_test.cpp
   integration/serve_e2e_test.cpp
+  integration/predict_by_reference_e2e_test.cpp
   integration/jobs_e2e_test.cpp
   integration/prometheus_e2e_test.cpp
   integration/batch_predict_e2e_test.cpp
