@@ -83,8 +83,11 @@ absl::StatusOr<DecodedPredict> decode_predict_request(const v1::PredictRequest& 
       absl::StatusOr<mesh::RiggedAsset> asset = mesh::import_asset_bytes(file.data(), file.format_hint(), limits, source);
       if (!asset.ok()) {
         // Importers answer InvalidArgument, NotFound or Unimplemented; the caller sees the
-        // file as a bad argument in every case except an unsupported format.
-        if (asset.status().code() == absl::StatusCode::kUnimplemented) return asset.status();
+        // file as a bad argument in every case except an unsupported format, and a sandbox
+        // that cannot run (Internal: the server's fault, not the file's).
+        if (asset.status().code() == absl::StatusCode::kUnimplemented ||
+            asset.status().code() == absl::StatusCode::kInternal)
+          return asset.status();
         return absl::InvalidArgumentError(asset.status().message());
       }
       copy_asset(*asset, *item.mutable_mesh());
