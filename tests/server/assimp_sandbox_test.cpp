@@ -71,6 +71,18 @@ TEST(AssimpSandbox, AHangingFileIsKilledAtTheTimeout) {
   EXPECT_LT(took, std::chrono::milliseconds(3000));
 }
 
+// A COLLADA file on which assimp calls abort() (found by fuzz_assimp in CI): in process it
+// would end rig-server; in the sandbox it is one INVALID_ARGUMENT.
+TEST(AssimpSandbox, AnImporterThatAbortsCostsTheChildNotTheServer) {
+  std::ifstream in(std::string(AUTORIG_FIXTURE_DIR) + "/hostile/assimp_abort.dae", std::ios::binary);
+  std::stringstream dae;
+  dae << in.rdbuf();
+  ASSERT_GT(dae.str().size(), 1000u);
+  auto r = import_in_sandbox(dae.str(), "dae", "abort.dae", mesh::ImportLimits{}, sandbox());
+  EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument) << r.status();
+  EXPECT_NE(r.status().message().find("signal 6"), std::string::npos) << r.status();
+}
+
 TEST(AssimpSandbox, ImporterErrorsKeepTheirCodeAndAMissingHelperRefuses) {
   auto bad = import_in_sandbox("Kaydara FBX Binary  \0garbage", "fbx", "bad.fbx", mesh::ImportLimits{}, sandbox());
   EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument) << bad.status();
