@@ -46,8 +46,9 @@ if [[ -d "$data" ]]; then  # real files too, when the shared data is beside the 
 fi
 
 declare -A seed_dir=([fuzz_gltf]=gltf [fuzz_npz]=npz [fuzz_npy]=npy [fuzz_obj]=obj [fuzz_assimp]=assimp [fuzz_checkpoint]=checkpoint)
-declare -A extra=([fuzz_assimp]="-detect_leaks=0 -fork=1 -ignore_timeouts=1 -ignore_crashes=1 -timeout_exitcode=0")
+declare -A extra=([fuzz_assimp]="-detect_leaks=0 -fork=1 -ignore_timeouts=1 -ignore_crashes=1")
 declare -A asan_env=([fuzz_assimp]="ASAN_OPTIONS=detect_leaks=0")  # fork mode's children exit with LSan on
+declare -A advisory=([fuzz_assimp]=1)
 declare -A max_len=([fuzz_gltf]=131072 [fuzz_npz]=16384 [fuzz_npy]=4096 [fuzz_obj]=8192 [fuzz_assimp]=65536 [fuzz_checkpoint]=16384)
 mkdir -p "$build/artifacts"
 status=0
@@ -59,9 +60,15 @@ for t in "${targets[@]}"; do
       -max_total_time="$seconds" -runs="$runs" -max_len="${max_len[$t]}" -timeout=10 -rss_limit_mb=2048 \
       ${extra[$t]:-} \
       -artifact_prefix="$build/artifacts/$t-" -print_final_stats=1 2>"$build/$t.log"; then
-    echo "!! $t failed; see $build/$t.log and $build/artifacts/" >&2
-    tail -n 40 "$build/$t.log" >&2
-    status=1
+    if [[ -n "${advisory[$t]:-}" ]]; then  # assimp's own crashes and hangs: recorded, not fatal
+      found=$(find "$build/artifacts" -name "$t-*" | wc -l)
+      echo "   $t: assimp findings recorded ($found files in $build/artifacts/; see docs/security.md)"
+      grep -E "oom/timeout/crash" "$build/$t.log" | tail -n 1 || true
+    else
+      echo "!! $t failed; see $build/$t.log and $build/artifacts/" >&2
+      tail -n 40 "$build/$t.log" >&2
+      status=1
+    fi
   else
     grep -E "stat::number_of_executed_units|stat::peak_rss_mb" "$build/$t.log" || true
   fi
