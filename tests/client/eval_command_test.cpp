@@ -9,6 +9,7 @@
 #include "core/rig/map_rig.h"
 #include "core/rig/skeleton.h"
 
+#include "tests/shared_data.h"
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -178,7 +179,7 @@ TEST(EvalRiggedFiles, AVrmAvatarAgainstItsOwnRig) {
   // Ground truth given as a rigged file: imported and mapped to the 22 joints; the
   // prediction is that same rig in the cube, so every distance is 0.
   const fs::path glb = fs::path(AUTORIG_SHARED_DATA_DIR) / "valid" / "AIAN_F_1_Busi.glb";
-  if (!fs::exists(glb)) GTEST_SKIP() << "no shared data at " << glb;
+  if (!fs::exists(glb)) AUTORIG_SKIP_WITHOUT_DATA() << "no shared data at " << glb;
   const fs::path root = fs::temp_directory_path() / "autorig_eval_test_rigged";
   fs::remove_all(root);
   fs::create_directories(root / "gt");

@@ -9,6 +9,7 @@
 #include "tests/mesh/export_checks.h"
 #include "tests/mesh/gltf_validator.h"
 
+#include "tests/shared_data.h"
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -70,13 +71,13 @@ void round_trip(const fs::path& file, JointNaming naming) {
 
 TEST(ExportData, ValidAvatarKeepsItsJointsAndWeights) {
   const auto files = valid_avatars();
-  if (files.empty()) GTEST_SKIP() << "no VALID avatars under " << AUTORIG_SHARED_DATA_DIR;
+  if (files.empty()) AUTORIG_SKIP_WITHOUT_DATA() << "no VALID avatars under " << AUTORIG_SHARED_DATA_DIR;
   round_trip(files.front(), JointNaming::kVrm);
 }
 
 TEST(ExportData, SecondAvatarWithMixamoNames) {
   const auto files = valid_avatars();
-  if (files.size() < 2) GTEST_SKIP() << "fewer than two VALID avatars";
+  if (files.size() < 2) AUTORIG_SKIP_WITHOUT_DATA() << "fewer than two VALID avatars";
   round_trip(files[files.size() / 2], JointNaming::kMixamo);
 }
 

@@ -9,6 +9,7 @@
 #include "tests/mesh/export_checks.h"
 #include "tests/mesh/export_fixture.h"
 
+#include "tests/shared_data.h"
 #include <gtest/gtest.h>
 
 #include <array>
@@ -74,7 +75,7 @@ TEST_F(KhronosValidator, LargeMeshWithoutNormals) {
 // A real character: the first VALID avatar, imported and mapped to the 22 joints.
 TEST_F(KhronosValidator, ValidAvatar) {
   const fs::path file = fs::path(AUTORIG_SHARED_DATA_DIR) / "valid" / "AIAN_F_1_Busi.glb";
-  if (!fs::exists(file)) GTEST_SKIP() << file << " is not there";
+  if (!fs::exists(file)) AUTORIG_SKIP_WITHOUT_DATA() << file << " is not there";
   auto asset = import_asset(file.string());
   ASSERT_TRUE(asset.ok()) << asset.status();
   testing_fixture::Character ch{*asset, rig::map_to_standard(*asset)};

@@ -15,6 +15,7 @@
 #include "tests/mesh/export_checks.h"
 #include "tests/mesh/gltf_validator.h"
 
+#include "tests/shared_data.h"
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -68,7 +69,7 @@ void expect_same(const json& a, const json& b, const char* key) {
 
 TEST(RiggedSceneData, OriginalAvatarsKeepEverythingButTheRig) {
   const auto files = originals();
-  if (files.empty()) GTEST_SKIP() << "no originals under " << AUTORIG_SHARED_DATA_DIR;
+  if (files.empty()) AUTORIG_SKIP_WITHOUT_DATA() << "no originals under " << AUTORIG_SHARED_DATA_DIR;
   for (const fs::path& file : files) {
     SCOPED_TRACE(file.filename().string());
     const std::string input = read(file);

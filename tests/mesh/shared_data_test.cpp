@@ -3,6 +3,7 @@
 #include "core/mesh/import.h"
 #include "core/rig/map_rig.h"
 
+#include "tests/shared_data.h"
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -20,7 +21,7 @@ const fs::path kData = AUTORIG_SHARED_DATA_DIR;
 
 TEST(SharedData, EveryValidAvatarHas22Joints) {
   const fs::path dir = kData / "valid";
-  if (!fs::is_directory(dir)) GTEST_SKIP() << "shared data not found at " << dir << " (AUTORIG_SHARED_DATA_DIR)";
+  if (!fs::is_directory(dir)) AUTORIG_SKIP_WITHOUT_DATA() << "shared data not found at " << dir << " (AUTORIG_SHARED_DATA_DIR)";
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(dir))
     if (e.path().extension() == ".glb") files.push_back(e.path());
@@ -57,7 +58,7 @@ TEST(SharedData, EveryValidAvatarHas22Joints) {
 
 TEST(SharedData, KayKitReportsMissingJoints) {
   const fs::path file = kData / "kaykit-manny" / "manny_med_mod.gltf";
-  if (!fs::exists(file)) GTEST_SKIP() << "shared data not found at " << file << " (AUTORIG_SHARED_DATA_DIR)";
+  if (!fs::exists(file)) AUTORIG_SKIP_WITHOUT_DATA() << "shared data not found at " << file << " (AUTORIG_SHARED_DATA_DIR)";
   auto a = import_asset(file.string());
   ASSERT_TRUE(a.ok()) << a.status();
   EXPECT_EQ(a->vertex_count(), 6578);
