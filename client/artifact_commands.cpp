@@ -77,8 +77,7 @@ v1::Artifact upload_dataset(ServiceClient& client, const std::string& path, cons
   grpc::Status status = upload_once(client, path, name, size, digest, kChunkBytes, response);
   // A server whose max_message_bytes is below our chunk (it may be as low as 64 KiB) refuses
   // the first chunk; the whole upload then goes again in chunks that fit any server.
-  if (status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED &&
-      status.error_message().find("larger than max") != std::string::npos) {
+  if (is_message_size_refusal(status)) {
     spdlog::info("event=upload_retry file={} chunk_bytes={} reason=\"the server's message limit\"", path, kSmallChunkBytes);
     response.Clear();
     status = upload_once(client, path, name, size, digest, kSmallChunkBytes, response);

@@ -2,15 +2,14 @@
 
 #include "client/artifact_commands.h"
 #include "client/job_commands.h"
+#include "client/job_watch.h"
 #include "client/predict_job_command.h"
 #include "client/predict_output.h"
 
 #include <unistd.h>
 
-#include <chrono>
 #include <filesystem>
 #include <fstream>
-#include <thread>
 
 namespace autorig::client {
 namespace {
@@ -32,20 +31,6 @@ struct Scratch {
   }
 };
 
-v1::Job wait_for_end(ServiceClient& client, const std::string& job_id) {
-  for (auto nap = std::chrono::milliseconds(100);; nap = std::min(nap * 2, std::chrono::milliseconds(2000))) {
-    v1::GetJobRequest request;
-    request.set_job_id(job_id);
-    v1::Job job;
-    auto ctx = client.context();
-    client.check(client.stub().GetJob(ctx.get(), request, &job), "GetJob " + job_id);
-    if (job.state() == v1::JOB_STATE_SUCCEEDED || job.state() == v1::JOB_STATE_FAILED ||
-        job.state() == v1::JOB_STATE_CANCELLED)
-      return job;
-    std::this_thread::sleep_for(nap);
-  }
-}
-
 void best_effort_delete(ServiceClient& client, const std::string& job_id, const std::string& dataset_id) {
   v1::DeleteJobRequest job;
   job.set_job_id(job_id);
@@ -60,11 +45,6 @@ void best_effort_delete(ServiceClient& client, const std::string& job_id, const 
 }
 
 }  // namespace
-
-bool is_message_size_refusal(const grpc::Status& status) {
-  return status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED &&
-         status.error_message().find("larger than max") != std::string::npos;
-}
 
 std::string predict_by_reference(ServiceClient& client, const std::string& bytes, const std::string& file_name,
                                  const v1::PredictOptions& options, const ReferenceOutputs& outputs) {
@@ -83,13 +63,11 @@ std::string predict_by_reference(ServiceClient& client, const std::string& bytes
   if (!outputs.glb_out.empty()) spec.mutable_options()->set_return_glb(true);
   if (fbx) spec.mutable_options()->set_output_format(v1::OUTPUT_FORMAT_FBX);
   const std::string job_id = submit_job(client, request).job_id();
-  const v1::Job end = wait_for_end(client, job_id);
+  const v1::Job end = watch_job(client, job_id, WatchOptions{}, [](const v1::JobEvent&) {}).job;
   if (end.state() != v1::JOB_STATE_SUCCEEDED)
     throw CommandError(exit_code::kJobNotSucceeded, "the batch job " + job_id + " that rigs " + file_name + " ended " +
                                                   v1::JobState_Name(end.state()) + ": " + end.error());
-  const v1::Artifact* result = nullptr;
-  for (const v1::Artifact& a : end.artifacts())
-    if (a.kind() == "result") result = &a;
+  const v1::Artifact* result = result_artifact(end);
   if (result == nullptr) throw CommandError(exit_code::kFailure, "the batch job " + job_id + " has no result archive");
   const fs::path archive = scratch.dir / "results.zip", unpacked = scratch.dir / "results";
   download_artifact(client, result->id(), archive.string());

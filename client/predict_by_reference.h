@@ -21,7 +21,4 @@ struct ReferenceOutputs {
 std::string predict_by_reference(ServiceClient& client, const std::string& bytes, const std::string& file_name,
                                  const autorig::v1::PredictOptions& options, const ReferenceOutputs& outputs);
 
-// True for gRPC's own refusal of a message over its size limit.
-bool is_message_size_refusal(const grpc::Status& status);
-
 }  // namespace autorig::client

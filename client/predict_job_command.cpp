@@ -55,14 +55,13 @@ int zip_directory(const std::string& dir, const std::string& zip_path) {
   return static_cast<int>(zip.size());
 }
 
-// The job's result archive: the first "result" artifact.
+}  // namespace
+
 const v1::Artifact* result_artifact(const v1::Job& job) {
   for (const v1::Artifact& a : job.artifacts())
     if (a.kind() == "result") return &a;
   return nullptr;
 }
-
-}  // namespace
 
 int unpack_archive(const std::string& archive_path, const std::string& dir) {
   const std::string bytes = read_file_bytes(archive_path);

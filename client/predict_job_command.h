@@ -10,12 +10,17 @@
 //   absent).  Exit statuses as `train`: 0 succeeded, 8 failed or cancelled (service_client.h).
 #pragma once
 
+#include "autorig/v1/rig_service.pb.h"
+
 #include <string>
 #include <vector>
 
 namespace autorig::client {
 
 int run_predict_job(const std::vector<std::string>& args);
+
+// A batch job's result archive: its first "result" artifact, or nullptr.
+const autorig::v1::Artifact* result_artifact(const autorig::v1::Job& job);
 
 // Unpacks a zip archive into `dir` (created); member names are checked
 // (core/io/zip_writer.h check_zip_member_name), so nothing lands outside `dir`.  Returns the

@@ -66,6 +66,11 @@ int exit_code_for(grpc::StatusCode code) {
   }
 }
 
+bool is_message_size_refusal(const grpc::Status& status) {
+  return status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED &&
+         status.error_message().find("larger than max") != std::string::npos;
+}
+
 std::string status_code_name(grpc::StatusCode code) {
   // gRPC's and absl's codes are the same numbers with the same names.
   return absl::StatusCodeToString(static_cast<absl::StatusCode>(code));
@@ -89,9 +94,9 @@ std::string describe_status(const grpc::Status& status, const std::string& what,
                                   : " (the server rejected the token given by --token / AUTORIG_TOKEN)");
       break;
     case grpc::StatusCode::RESOURCE_EXHAUSTED:
-      // gRPC's own size refusal ("Received message larger than max (N vs. M)"): retrying the
-      // same bytes cannot help, but the streamed batch path takes files up to max_upload_bytes.
-      if (status.error_message().find("larger than max") != std::string::npos)
+      // Retrying the same bytes cannot help, but the streamed batch path takes files up to
+      // max_upload_bytes.
+      if (is_message_size_refusal(status))
         m << " (the request is over the server's max_message_bytes: rig the file as a batch job, `rigctl "
              "predict-job FILE`, which streams it, or raise rig-server --max-message-bytes)";
       else

@@ -77,6 +77,10 @@ class CommandError : public std::runtime_error {
 
 // The exit status of a gRPC status code (table above).
 int exit_code_for(grpc::StatusCode code);
+
+// gRPC's own refusal of a message over its size limit ("Received message larger than max"):
+// resending the same bytes cannot succeed.
+bool is_message_size_refusal(const grpc::Status& status);
 // "INVALID_ARGUMENT", "UNAVAILABLE", …
 std::string status_code_name(grpc::StatusCode code);
 // The server's message plus what to do about it: `what` names the call ("Predict a.glb").

@@ -163,9 +163,6 @@ class JobStore {
                          bool clear_lease);
   absl::StatusOr<LeaseInfo> current_lease(const std::string& lease_id);
   absl::StatusOr<std::vector<v1::Artifact>> job_artifacts(const std::string& job_id);
-  // Why an artifact may not be deleted ("" when it may): a model, an active job.
-  absl::StatusOr<std::string> artifact_holder(const v1::Artifact& artifact);
-  absl::StatusOr<std::vector<std::string>> model_artifact_ids();
   absl::Status delete_artifact_row(const std::string& artifact_id);
   void notify(const std::vector<std::string>& job_ids);
 

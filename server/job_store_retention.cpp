@@ -8,15 +8,63 @@
 #include <absl/strings/str_cat.h>
 
 #include <algorithm>
-#include <set>
+#include <map>
 
 namespace autorig::server {
+
+std::string dataset_of(const v1::JobSpec& spec) {
+  if (spec.has_train()) return spec.train().dataset_id();
+  if (spec.has_batch_predict()) return spec.batch_predict().dataset_id();
+  return "";
+}
+
 namespace {
 
 // SQL lists of the stored states.
 const std::string kEndedStates = absl::StrCat("(", v1::JOB_STATE_SUCCEEDED, ", ", v1::JOB_STATE_FAILED, ", ",
                                               v1::JOB_STATE_CANCELLED, ")");
 const std::string kActiveStates = absl::StrCat("(", v1::JOB_STATE_QUEUED, ", ", v1::JOB_STATE_RUNNING, ")");
+
+// What may not be deleted, read once per deletion or retention query: the models'
+// checkpoints, and the queued or running jobs with the datasets they read.
+struct Holders {
+  std::map<std::string, std::string> model_of;    // artifact id → model id
+  std::map<std::string, std::string> active;      // job id → state name
+  std::map<std::string, std::string> reader_of;   // dataset id → job id
+  // Why `a` may not be deleted; "" when it may.
+  std::string of(const v1::Artifact& a) const {
+    if (auto m = model_of.find(a.id()); m != model_of.end()) return absl::StrCat("model '", m->second, "' uses it");
+    if (auto j = active.find(a.job_id()); j != active.end())
+      return absl::StrCat("job ", j->first, ", which produced it, is ", j->second);
+    if (auto r = reader_of.find(a.id()); r != reader_of.end())
+      return absl::StrCat("job ", r->second, " (", active.at(r->second), ") reads it");
+    return "";
+  }
+};
+
+absl::StatusOr<Holders> read_holders(sqlite::Database& db) {
+  Holders h;
+  AR_ASSIGN_OR_RETURN(sqlite::Statement models, db.prepare("SELECT id, info FROM models"));
+  for (;;) {
+    AR_ASSIGN_OR_RETURN(bool row, models.step());
+    if (!row) break;
+    v1::ModelInfo info;
+    if (!info.ParseFromString(models.column_blob(1))) return absl::DataLossError("unreadable model row");
+    if (!info.artifact_id().empty()) h.model_of[info.artifact_id()] = models.column_text(0);
+  }
+  AR_ASSIGN_OR_RETURN(sqlite::Statement active,
+                      db.prepare(absl::StrCat("SELECT id, state, spec FROM jobs WHERE state IN ", kActiveStates)));
+  for (;;) {
+    AR_ASSIGN_OR_RETURN(bool row, active.step());
+    if (!row) break;
+    const std::string job_id = active.column_text(0);
+    h.active[job_id] = v1::JobState_Name(static_cast<v1::JobState>(active.column_int(1)));
+    v1::JobSpec spec;
+    if (!spec.ParseFromString(active.column_blob(2))) return absl::DataLossError("unreadable job spec");
+    if (const std::string dataset = dataset_of(spec); !dataset.empty()) h.reader_of[dataset] = job_id;
+  }
+  return h;
+}
 
 }  // namespace
 
@@ -26,48 +74,6 @@ std::uint64_t Deletion::bytes() const {
   return total;
 }
 
-std::string dataset_of(const v1::JobSpec& spec) {
-  if (spec.has_train()) return spec.train().dataset_id();
-  if (spec.has_batch_predict()) return spec.batch_predict().dataset_id();
-  return "";
-}
-
-absl::StatusOr<std::vector<std::string>> JobStore::model_artifact_ids() {
-  AR_ASSIGN_OR_RETURN(sqlite::Statement q, db_->prepare("SELECT info FROM models"));
-  std::vector<std::string> ids;
-  for (;;) {
-    AR_ASSIGN_OR_RETURN(bool row, q.step());
-    if (!row) break;
-    v1::ModelInfo info;
-    if (!info.ParseFromString(q.column_blob(0))) return absl::DataLossError("unreadable model row");
-    if (!info.artifact_id().empty()) ids.push_back(info.artifact_id());
-  }
-  return ids;
-}
-
-absl::StatusOr<std::string> JobStore::artifact_holder(const v1::Artifact& artifact) {
-  AR_ASSIGN_OR_RETURN(sqlite::Statement models, db_->prepare("SELECT id, info FROM models"));
-  for (;;) {
-    AR_ASSIGN_OR_RETURN(bool row, models.step());
-    if (!row) break;
-    v1::ModelInfo info;
-    if (!info.ParseFromString(models.column_blob(1))) return absl::DataLossError("unreadable model row");
-    if (info.artifact_id() == artifact.id()) return absl::StrCat("model '", models.column_text(0), "' uses it");
-  }
-  AR_ASSIGN_OR_RETURN(sqlite::Statement active,
-                      db_->prepare(absl::StrCat("SELECT id, state, spec FROM jobs WHERE state IN ", kActiveStates)));
-  for (;;) {
-    AR_ASSIGN_OR_RETURN(bool row, active.step());
-    if (!row) break;
-    const std::string job_id = active.column_text(0);
-    const std::string state = v1::JobState_Name(static_cast<v1::JobState>(active.column_int(1)));
-    if (job_id == artifact.job_id()) return absl::StrCat("job ", job_id, ", which produced it, is ", state);
-    v1::JobSpec spec;
-    if (!spec.ParseFromString(active.column_blob(2))) return absl::DataLossError("unreadable job spec");
-    if (dataset_of(spec) == artifact.id()) return absl::StrCat("job ", job_id, " (", state, ") reads it");
-  }
-  return std::string();
-}
 
 absl::Status JobStore::delete_artifact_row(const std::string& artifact_id) {
   AR_ASSIGN_OR_RETURN(sqlite::Statement del, db_->prepare("DELETE FROM artifacts WHERE id = ?"));
@@ -84,12 +90,11 @@ absl::StatusOr<Deletion> JobStore::delete_job(const std::string& job_id) {
     if (!is_terminal(job->state()))
       return absl::FailedPreconditionError(absl::StrCat("job ", job_id, " is ", v1::JobState_Name(job->state()),
                                                         ": cancel it (CancelJob) and delete it once it has ended"));
-    AR_ASSIGN_OR_RETURN(std::vector<std::string> model_ids, model_artifact_ids());
-    const std::set<std::string> held(model_ids.begin(), model_ids.end());
+    AR_ASSIGN_OR_RETURN(const Holders holders, read_holders(*db_));
     AR_ASSIGN_OR_RETURN(std::vector<v1::Artifact> artifacts, job_artifacts(job_id));
     Deletion deletion;
     for (v1::Artifact& a : artifacts) {
-      if (held.count(a.id()) != 0) {
+      if (holders.model_of.count(a.id()) != 0) {
         deletion.kept.push_back(a.id());
         continue;
       }
@@ -117,8 +122,8 @@ absl::StatusOr<Deletion> JobStore::delete_artifact(const std::string& artifact_i
   AR_ASSIGN_OR_RETURN(bool found, q.step());
   if (!found) return absl::NotFoundError(absl::StrCat("artifact '", artifact_id, "' not found"));
   v1::Artifact artifact = rows::artifact_from_row(q);
-  AR_ASSIGN_OR_RETURN(std::string holder, artifact_holder(artifact));
-  if (!holder.empty())
+  AR_ASSIGN_OR_RETURN(const Holders holders, read_holders(*db_));
+  if (const std::string holder = holders.of(artifact); !holder.empty())
     return absl::FailedPreconditionError(absl::StrCat("artifact ", artifact_id, " is in use: ", holder));
   AR_RETURN_IF_ERROR(delete_artifact_row(artifact_id));
   AR_RETURN_IF_ERROR(tx.commit());
@@ -141,23 +146,21 @@ absl::StatusOr<std::vector<RetentionCandidate>> JobStore::retention_candidates(s
   }
   // Loose: uploads, and a deleted job's leftovers.  Models' checkpoints are filtered below,
   // so the query reads as many more rows as there are models.
-  AR_ASSIGN_OR_RETURN(std::vector<std::string> model_ids, model_artifact_ids());
+  AR_ASSIGN_OR_RETURN(const Holders holders, read_holders(*db_));
   AR_ASSIGN_OR_RETURN(
       sqlite::Statement loose,
       db_->prepare(absl::StrCat("SELECT ", rows::kArtifactColumns,
                                 " FROM artifacts WHERE created_ms < ? AND (job_id = '' OR job_id NOT IN "
                                 "(SELECT id FROM jobs)) ORDER BY created_ms, id LIMIT ?")));
-  loose.bind(1, before_ms).bind(2, static_cast<std::int64_t>(limit + model_ids.size()));
+  loose.bind(1, before_ms).bind(2, static_cast<std::int64_t>(limit + holders.model_of.size()));
   std::vector<v1::Artifact> artifacts;
   for (;;) {
     AR_ASSIGN_OR_RETURN(bool row, loose.step());
     if (!row) break;
     artifacts.push_back(rows::artifact_from_row(loose));
   }
-  for (const v1::Artifact& a : artifacts) {
-    AR_ASSIGN_OR_RETURN(std::string holder, artifact_holder(a));
-    if (holder.empty()) candidates.push_back({a.id(), false, a.created_unix_ms()});
-  }
+  for (const v1::Artifact& a : artifacts)
+    if (holders.of(a).empty()) candidates.push_back({a.id(), false, a.created_unix_ms()});
   std::stable_sort(candidates.begin(), candidates.end(),
                    [](const RetentionCandidate& a, const RetentionCandidate& b) { return a.time_ms < b.time_ms; });
   if (candidates.size() > static_cast<std::size_t>(limit)) candidates.resize(static_cast<std::size_t>(limit));

@@ -7,7 +7,6 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
-#include <fstream>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -176,14 +175,6 @@ TEST_F(LimitsE2E, StateChangingCallsWithoutAValidTokenAreUnauthenticated) {
 namespace autorig::itest {
 namespace {
 
-bool alive(pid_t pid) {
-  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
-  std::string line;
-  if (!std::getline(stat, line)) return false;
-  const auto close = line.rfind(')');
-  return close != std::string::npos && close + 2 < line.size() && line[close + 2] != 'Z';
-}
-
 // mpirun killed hard (as when its supervisor is) cannot stop its ranks; they used to retry
 // the server for ever, rank 1 spinning at 100 % of a core.  Now they die with it.  (CTest
 // runs each test in its own process, with its own service: the others keep their pool.)
@@ -191,14 +182,10 @@ TEST_F(LimitsE2E, RanksDieWithAKilledMpirun) {
   const std::map<int, pid_t> ranks = service_->worker_rank_pids();
   ASSERT_EQ(ranks.size(), 2u) << service_->logs_tail();
   service_->kill_pool_launcher();
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  bool any = true;
-  while (any && std::chrono::steady_clock::now() < deadline) {
-    any = false;
-    for (const auto& [rank, pid] : ranks) any = any || alive(pid);
-    if (any) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  for (const auto& [rank, pid] : ranks) EXPECT_FALSE(alive(pid)) << "rank " << rank << " (pid " << pid << ") outlived mpirun";
+  std::vector<pid_t> pids;
+  for (const auto& [rank, pid] : ranks) pids.push_back(pid);
+  wait_until_gone(pids, std::chrono::seconds(10));
+  for (const auto& [rank, pid] : ranks) EXPECT_FALSE(process_alive(pid)) << "rank " << rank << " (pid " << pid << ") outlived mpirun";
 }
 
 }  // namespace

@@ -142,24 +142,57 @@ void LiveService::stop_server() {
 
 void LiveService::stop_workers() { pool_.stop(std::chrono::seconds(10)); }
 
-std::map<int, pid_t> LiveService::worker_rank_pids() const {
-  // Ranks are children of our mpirun; OMPI_COMM_WORLD_RANK in their environment says which.
-  std::map<int, pid_t> ranks;
+namespace {
+
+// State and parent of a process from /proc/PID/stat (the fields after the command's ')').
+bool read_stat(const std::string& pid, char* state, pid_t* ppid) {
+  const std::string stat = read_text("/proc/" + pid + "/stat");
+  const auto close = stat.rfind(')');
+  if (close == std::string::npos || close + 2 >= stat.size()) return false;
+  std::istringstream rest(stat.substr(close + 2));
+  int parent = 0;
+  rest >> *state >> parent;
+  *ppid = parent;
+  return static_cast<bool>(rest);
+}
+
+}  // namespace
+
+bool process_alive(pid_t pid) {
+  char state = 0;
+  pid_t ppid = 0;
+  return read_stat(std::to_string(pid), &state, &ppid) && state != 'Z';
+}
+
+std::vector<pid_t> children_of(pid_t parent) {
+  std::vector<pid_t> children;
   for (const auto& entry : fs::directory_iterator("/proc")) {
     const std::string pid = entry.path().filename().string();
     if (pid.empty() || !std::all_of(pid.begin(), pid.end(), ::isdigit)) continue;
-    const std::string stat = read_text(entry.path().string() + "/stat");
-    const auto close = stat.rfind(')');
-    if (close == std::string::npos) continue;
-    std::istringstream rest(stat.substr(close + 2));
     char state = 0;
-    int ppid = 0;
-    rest >> state >> ppid;
-    if (ppid != pool_.pid()) continue;
-    const std::string env = read_text(entry.path().string() + "/environ");
-    std::istringstream vars(env);
+    pid_t ppid = 0;
+    if (read_stat(pid, &state, &ppid) && ppid == parent) children.push_back(std::stoi(pid));
+  }
+  return children;
+}
+
+bool wait_until_gone(const std::vector<pid_t>& pids, std::chrono::milliseconds limit) {
+  const auto end = std::chrono::steady_clock::now() + limit;
+  for (;;) {
+    const bool any = std::any_of(pids.begin(), pids.end(), process_alive);
+    if (!any) return true;
+    if (std::chrono::steady_clock::now() >= end) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+}
+
+std::map<int, pid_t> LiveService::worker_rank_pids() const {
+  // Ranks are children of our mpirun; OMPI_COMM_WORLD_RANK in their environment says which.
+  std::map<int, pid_t> ranks;
+  for (const pid_t pid : children_of(pool_.pid())) {
+    std::istringstream vars(read_text("/proc/" + std::to_string(pid) + "/environ"));
     for (std::string var; std::getline(vars, var, '\0');)
-      if (var.rfind("OMPI_COMM_WORLD_RANK=", 0) == 0) ranks[std::stoi(var.substr(21))] = std::stoi(pid);
+      if (var.rfind("OMPI_COMM_WORLD_RANK=", 0) == 0) ranks[std::stoi(var.substr(21))] = pid;
   }
   return ranks;
 }

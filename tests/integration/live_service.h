@@ -77,6 +77,13 @@ std::string character_file(const std::string& scratch_dir);
 // below any vertex limit.
 std::string box_obj(int cells = 4);
 
+// A process that exists and is not a zombie (/proc/PID/stat).
+bool process_alive(pid_t pid);
+// The processes whose parent is `parent`.
+std::vector<pid_t> children_of(pid_t parent);
+// Waits until none of `pids` is alive or `limit` passes; true if none is.
+bool wait_until_gone(const std::vector<pid_t>& pids, std::chrono::milliseconds limit);
+
 // Runs a command, returning its exit status (as a shell would: 128+signal) and stdout.
 int run_command(const std::vector<std::string>& argv, std::string* out, double timeout_seconds = 300);
 

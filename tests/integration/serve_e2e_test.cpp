@@ -19,34 +19,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-bool alive(pid_t pid) {
-  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
-  std::string line;
-  if (!std::getline(stat, line)) return false;
-  const auto close = line.rfind(')');
-  return close != std::string::npos && close + 2 < line.size() && line[close + 2] != 'Z';
-}
-
-// The children of `parent` (/proc/*/stat's ppid).
-std::vector<pid_t> children_of(pid_t parent) {
-  std::vector<pid_t> out;
-  for (const auto& entry : fs::directory_iterator("/proc")) {
-    const std::string name = entry.path().filename().string();
-    if (name.empty() || name.find_first_not_of("0123456789") != std::string::npos) continue;
-    std::ifstream stat(entry.path() / "stat");
-    std::string line;
-    if (!std::getline(stat, line)) continue;
-    const auto close = line.rfind(')');
-    if (close == std::string::npos) continue;
-    std::istringstream rest(line.substr(close + 2));
-    char state = 0;
-    int ppid = 0;
-    rest >> state >> ppid;
-    if (ppid == parent) out.push_back(std::stoi(name));
-  }
-  return out;
-}
-
 TEST(ServeE2E, AServeKilledHardLeavesNothingRunning) {
   char tmpl[] = "/tmp/autorig-itest-serve-XXXXXX";
   ASSERT_NE(::mkdtemp(tmpl), nullptr);
@@ -74,16 +46,10 @@ TEST(ServeE2E, AServeKilledHardLeavesNothingRunning) {
   everything.push_back(mpirun);
 
   ::kill(serve.pid(), SIGKILL);
-  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(15);
-  bool any = true;
-  while (any && std::chrono::steady_clock::now() < end) {
-    any = false;
-    for (pid_t pid : everything) any = any || alive(pid);
-    if (any) std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+  wait_until_gone(everything, std::chrono::seconds(15));
   for (pid_t pid : everything) {
-    EXPECT_FALSE(alive(pid)) << "pid " << pid << " outlived rigctl serve";
-    if (alive(pid)) ::kill(pid, SIGKILL);  // leave the machine clean for what runs next
+    EXPECT_FALSE(process_alive(pid)) << "pid " << pid << " outlived rigctl serve";
+    if (process_alive(pid)) ::kill(pid, SIGKILL);  // leave the machine clean for what runs next
   }
   serve.running();  // reaps it
   std::error_code ec;
