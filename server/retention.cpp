@@ -7,6 +7,7 @@
 #include <spdlog/spdlog.h>
 
 #include <limits>
+#include <optional>
 #include <set>
 
 namespace autorig::server {
@@ -61,11 +62,12 @@ absl::StatusOr<Deletion> Retention::delete_candidate(const RetentionCandidate& c
 
 absl::StatusOr<Removed> Retention::sweep() {
   Removed removed;
-  auto take = [&](const RetentionCandidate& c) -> std::uint64_t {
+  // The bytes freed; nullopt when the candidate would not go.
+  auto take = [&](const RetentionCandidate& c) -> std::optional<std::uint64_t> {
     absl::StatusOr<Deletion> d = delete_candidate(c);
     if (!d.ok()) {  // it became active or held since it was listed: keep it
       spdlog::info("event=retention_skipped id={} error=\"{}\"", c.id, d.status().message());
-      return 0;
+      return std::nullopt;
     }
     removed.jobs += c.is_job ? 1 : 0;
     removed.artifacts += static_cast<int>(d->deleted.size());
@@ -84,17 +86,22 @@ absl::StatusOr<Removed> Retention::sweep() {
   if (config_.retention_bytes > 0) {
     AR_ASSIGN_OR_RETURN(std::uint64_t stored, store_.stored_bytes());
     const auto limit = static_cast<std::uint64_t>(config_.retention_bytes);
-    std::set<std::string> tried;  // a candidate that would not go is not offered again
+    // Deleted candidates leave the list by themselves; one that would not go stays in it, so
+    // it is remembered and the next query reads that many more.
+    std::set<std::string> kept;
     while (stored > limit) {
       AR_ASSIGN_OR_RETURN(std::vector<RetentionCandidate> oldest,
                           store_.retention_candidates(std::numeric_limits<std::int64_t>::max(),
-                                                      kCandidatesPerQuery + static_cast<int>(tried.size())));
+                                                      kCandidatesPerQuery + static_cast<int>(kept.size())));
       bool progressed = false;
       for (const RetentionCandidate& c : oldest) {
         if (stored <= limit) break;
-        if (!tried.insert(c.id).second) continue;
+        if (kept.count(c.id) != 0) continue;
         progressed = true;
-        stored -= std::min(stored, take(c));
+        if (const std::optional<std::uint64_t> freed = take(c); freed)
+          stored -= std::min(stored, *freed);
+        else
+          kept.insert(c.id);
       }
       if (!progressed) break;  // what is left is held by models or active jobs
     }
