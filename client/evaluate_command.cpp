@@ -8,6 +8,7 @@
 #include "core/models/model.h"
 #include "core/nn/checkpoint.h"
 #include "core/nn/thread_pool.h"
+#include "core/predict/section_centring.h"
 #include "core/predict/test_time.h"
 #include "core/rig/skeleton.h"
 #include "core/train/dataset.h"
@@ -83,6 +84,8 @@ nlohmann::json evaluate(const EvaluateOptions& o) {
   if (o.clouds < 1 || o.clouds > predict::kMaxClouds)
     throw std::invalid_argument("evaluate: --clouds wants 1.." + std::to_string(predict::kMaxClouds));
   config.validation.clouds = o.clouds;
+  config.validation.section_centring.joints = o.centre_joints;
+  config.validation.per_joint_errors = o.per_joint;
 
   nn::ThreadPool pool(std::max(1, o.threads));
   auto data = train::load_dataset(config.data, &pool);
@@ -114,6 +117,7 @@ nlohmann::json evaluate(const EvaluateOptions& o) {
           {"repose_deg", repose},
           {"mirror_average", o.mirror_average},
           {"clouds", o.clouds},
+          {"centre_joints", o.centre_joints},
           {"max_influences", o.max_influences},
           {"min_weight", o.min_weight},
           {"characters", static_cast<std::int64_t>(samples.size())},
@@ -138,6 +142,8 @@ int run_evaluate(const std::vector<std::string>& args) {
     else if (args[i] == "--clouds") o.clouds = std::stoi(value());
     else if (args[i] == "--max-influences") o.max_influences = std::stoi(value());
     else if (args[i] == "--min-weight") o.min_weight = std::stod(value());
+    else if (args[i] == "--centre-joints") o.centre_joints = predict::parse_section_joints(value());
+    else if (args[i] == "--per-joint") o.per_joint = true;
     else if (args[i] == "--json") json_out = true;
     else throw std::invalid_argument("evaluate: unknown option " + args[i]);
   }
@@ -145,7 +151,7 @@ int run_evaluate(const std::vector<std::string>& args) {
     if (o.config_path.empty() != !o.use_template)
       throw std::invalid_argument("evaluate: --character takes --config only with --template (its training mean)");
     EvaluateFilesOptions f{files, o.skeleton_path, o.skin_path, o.repose_deg, 2025, o.threads,
-                           o.mirror_average, o.clouds, o.max_influences, o.min_weight, std::nullopt};
+                           o.mirror_average, o.clouds, o.max_influences, o.min_weight, o.centre_joints, std::nullopt};
     if (o.use_template) {
       nn::ThreadPool pool(std::max(1, o.threads));
       auto data = train::load_dataset(read_config(o.config_path).data, &pool);

@@ -3,7 +3,8 @@
 // re-posed, for trained checkpoints or for the template floor.
 //
 //   rigctl evaluate --config TRAIN.json --skeleton SKEL.ckpt [--skin SKIN.ckpt]
-//                   [--repose DEG] [--mirror-average] [--clouds K] [--threads N] [--json]
+//                   [--repose DEG] [--mirror-average] [--clouds K] [--centre-joints J,…] [--per-joint]
+//                   [--threads N] [--json]
 //   rigctl evaluate --config TRAIN.json --template [--repose DEG] [--json]
 //   rigctl evaluate --character FILE [--character FILE …] --skeleton CKPT --skin CKPT
 //                   [--repose DEG] [--json]                  (client/evaluate_files.h)
@@ -14,6 +15,8 @@
 // pose of up to DEG per joint, root upright (validation.repose_angle_deg).
 // --clouds K: each character sampled as K clouds, the joints averaged over them
 // (predict::RiggerOptions::clouds).
+// --centre-joints l_hand,r_hand,…: those joints moved to the middle of the mesh's section
+// across their bone (core/predict/section_centring.h).  --per-joint: each joint's error too.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -32,6 +35,8 @@ struct EvaluateOptions {
   int max_influences = 0;       // skin pruning at the vertices (mesh::SkinTransferOptions)
   double min_weight = 0;
   int clouds = 1;               // test-time resampling (core/predict/cloud_ensemble.h)
+  std::vector<int> centre_joints;  // re-centred on the mesh (core/predict/section_centring.h)
+  bool per_joint = false;          // "joint_error.<name>" metrics
 };
 
 // {"config", "validation_characters": [names], "models", "repose_deg", "mirror_average",

@@ -59,6 +59,7 @@ nlohmann::json evaluate_files(const EvaluateFilesOptions& o) {
   predict::RiggerOptions rigger_options;
   rigger_options.mirror_average = o.mirror_average;
   rigger_options.clouds = o.clouds;
+  rigger_options.section_centring.joints = o.centre_joints;
   rigger_options.transfer.max_influences = o.max_influences;
   rigger_options.transfer.min_weight = o.min_weight;
   absl::StatusOr<std::unique_ptr<predict::Rigger>> rigger =

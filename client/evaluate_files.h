@@ -30,6 +30,7 @@ struct EvaluateFilesOptions {
   int clouds = 1;                        // test-time resampling (RiggerOptions)
   int max_influences = 0;                // skin pruning (mesh::SkinTransferOptions)
   double min_weight = 0;
+  std::vector<int> centre_joints;        // RiggerOptions::section_centring
   // The template floor instead of checkpoints: this mean skeleton (normalized cube) and
   // nearest-bone skin (client/template_rig.h).
   std::optional<rig::JointMatrix> template_joints;

@@ -147,9 +147,15 @@ absl::StatusOr<std::vector<RigResult>> Rigger::rig(std::span<const RigRequest> r
     const Index g = std::min(G, B - b0);
     const nn::Mat<float>& group = g == B ? points : (group_copy = points.middleCols(b0 * NK, g * NK));
     if (need_skeleton) joints.middleCols(b0 * J, g * J) = run_skeleton->forward(group, g, nn::Mode::kInfer);
-    for (Index b = b0; b < b0 + g; ++b)
-      if (const auto& given = requests[static_cast<std::size_t>(b)].joints)
-        joints.middleCols(b * J, J) = frames[static_cast<std::size_t>(b)].apply(*given);
+    for (Index b = b0; b < b0 + g; ++b) {
+      const RigRequest& r = requests[static_cast<std::size_t>(b)];
+      if (r.joints) {
+        joints.middleCols(b * J, J) = frames[static_cast<std::size_t>(b)].apply(*r.joints);
+      } else if (!options_.section_centring.joints.empty() && r.faces && r.faces->cols() > 0) {
+        centre_joints_in_sections(normalized[static_cast<std::size_t>(b)], *r.faces, joints.middleCols(b * J, J),
+                                  options_.section_centring);
+      }
+    }
     if (run_skin)
       point_skin.middleCols(b0 * NK, g * NK) =
           run_skin->forward(group, joints.middleCols(b0 * J, g * J), g, nn::Mode::kInfer);

@@ -16,6 +16,7 @@
 #include "core/mesh/skin_transfer.h"
 #include "core/models/model.h"
 #include "core/nn/thread_pool.h"
+#include "core/predict/section_centring.h"
 #include "core/predict/test_time.h"
 #include "core/rig/standard_rig.h"
 
@@ -65,6 +66,10 @@ struct RiggerOptions {
   // batch 1 (docs/model-card.md).
   bool mirror_average = true;
   int clouds = 4;
+  // The predicted wrists re-centred in the mesh's cut across the forearm (section_centring.h):
+  // on the 23 validation avatars their error falls by 29 % at rest and re-posed, j2j 0.00638 →
+  // 0.00628 and 0.01993 → 0.01947; the other joints' rig conventions are off the middle.
+  SectionCentringOptions section_centring{.joints = {rig::kLHand, rig::kRHand}};
   // Memory: the networks run on as many meshes at a time as fit this many clouds (at least
   // one mesh).  A forward of 16 clouds of 1024 points peaks near 0.9 GB (the skin network;
   // 3.4 GB at 64), and per cloud it is no slower than larger ones.

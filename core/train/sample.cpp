@@ -160,6 +160,10 @@ Sample make_sample(const Character& c, const SampleRequest& req, nn::Rng& rng) {
     }
     if (mirrored) mirror_rows(s.vertex_skin);
   }
+  if (req.keep_surface) {
+    s.surface_vertices = *verts;
+    s.surface_faces = c.faces;
+  }
   // Test-time resampling (core/predict/cloud_ensemble.h): more clouds of the same body, drawn
   // last so that every other draw is the one-cloud sample's.
   if (req.clouds > 1) {

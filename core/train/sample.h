@@ -38,6 +38,9 @@ struct Sample {
   // vertex_loss are measured on vertices, like the competition).
   mesh::Matrix3Xf vertices;    // 3 × V'
   mesh::MatrixXf vertex_skin;  // 22 × V'
+  // With SampleRequest::keep_surface: the whole mesh as sampled (normalized, augmented).
+  mesh::Matrix3Xf surface_vertices;  // 3 × V
+  mesh::Matrix3Xi surface_faces;     // 3 × F
   bool synthetic = false;
 };
 
@@ -49,6 +52,7 @@ struct SampleRequest {
   int vertex_poses = 0;          // > 0: draw this many poses of vertex_angle_deg
   double vertex_angle_deg = 30;
   int keep_vertices = -1;  // ≥ 0: keep this many vertices (0 = all) in Sample::vertices
+  bool keep_surface = false;  // Sample::surface_vertices / surface_faces
   double repose_angle_deg = 0;  // validation re-posing (> 0), root upright, always applied
   // > 1: points and skin hold this many independent clouds of `points` each, 3 × (K·N)
   // (test-time resampling, core/predict/cloud_ensemble.h).

@@ -5,6 +5,7 @@
 #pragma once
 
 #include "core/models/model_config.h"
+#include "core/predict/section_centring.h"
 
 #include <cstdint>
 #include <string>
@@ -124,6 +125,11 @@ struct ValidationConfig {
   // The metric that picks the best checkpoint (lower is better); "" = by mode: j2j for
   // skeleton, skin_l1 for skin, vertex_loss for end_to_end.
   std::string best_metric;
+  // Not read from JSON (rigctl evaluate's --centre-joints, --per-joint): the predicted joints
+  // re-centred on the mesh (core/predict/section_centring.h), and "joint_error.<name>" keys
+  // (‖pred − true‖ / 2, j2j's scale) per joint.
+  predict::SectionCentringOptions section_centring;
+  bool per_joint_errors = false;
 };
 
 struct TrainConfig {

@@ -1,17 +1,21 @@
 #include "core/train/validation.h"
 
 #include "core/mesh/skin_transfer.h"
+#include "core/predict/section_centring.h"
 #include "core/predict/test_time.h"
 #include "core/rig/metrics.h"
 
 #include <array>
 #include <memory>
+#include <string>
 
 namespace autorig::train {
 namespace {
 
 // Metric slots of the reduced sums.
 enum Slot { kJ2j, kSkinL1, kVertex, kSkinL1Pred, kVertexPred, kSlots };
+// Each group's sums: the kSlots metrics, then one error per joint (config.per_joint_errors).
+constexpr int kGroupSlots = kSlots + rig::kNumJoints;
 constexpr std::array<const char*, kSlots> kSlotNames = {"j2j", "skin_l1", "vertex_loss",
                                                         "skin_l1_pred_joints", "vertex_loss_pred_joints"};
 
@@ -28,6 +32,7 @@ std::vector<Sample> make_validation_samples(const std::vector<Character>& charac
   req.keep_vertices = config.validation.max_vertices;
   req.repose_angle_deg = config.validation.repose_angle_deg;
   req.clouds = config.validation.clouds;
+  req.keep_surface = !config.validation.section_centring.joints.empty();
   for (std::size_t i = 0; i < characters.size(); ++i) {
     nn::Rng rng(sample_seed(config.validation.sample_seed, -1, static_cast<std::int64_t>(i)));
     out.push_back(make_sample(characters[i], req, rng));
@@ -38,10 +43,10 @@ std::vector<Sample> make_validation_samples(const std::vector<Character>& charac
 std::map<std::string, double> validate(const std::vector<Sample>& samples, const ValidationModels& m,
                                        TrainMode mode, const ValidationConfig& config, Communicator& comm) {
   // sums[group][slot], counts[group]; group 0 = all, 1 = real, 2 = synthetic.
-  std::vector<double> acc(3 * kSlots + 3, 0.0);
-  auto add = [&](bool synthetic, Slot slot, double v) {
+  std::vector<double> acc(3 * kGroupSlots + 3, 0.0);
+  auto add = [&](bool synthetic, int slot, double v) {
     acc[static_cast<std::size_t>(slot)] += v;
-    acc[static_cast<std::size_t>((synthetic ? 2 : 1) * kSlots + slot)] += v;
+    acc[static_cast<std::size_t>((synthetic ? 2 : 1) * kGroupSlots + slot)] += v;
   };
   rig::VertexLossOptions vopt;
   vopt.poses = config.vertex_loss_poses;
@@ -65,6 +70,12 @@ std::map<std::string, double> validate(const std::vector<Sample>& samples, const
     const nn::Index j = rig::kNumJoints;
     nn::Mat<float> pred_joints, pred_skin, pred_skin_on_pred;
     if (skel) pred_joints = skel->forward(b.points, b.size, nn::Mode::kInfer);
+    if (skel && !config.section_centring.joints.empty())
+      for (nn::Index i = 0; i < b.size; ++i) {
+        const Sample& s = *part[static_cast<std::size_t>(i)];
+        predict::centre_joints_in_sections(s.surface_vertices, s.surface_faces, pred_joints.middleCols(i * j, j),
+                                           config.section_centring);
+      }
     if (skin) {
       const nn::Mat<float>& joints_in = mode == TrainMode::kEndToEnd ? pred_joints : b.joints;
       pred_skin = skin->forward(b.points, joints_in, b.size, nn::Mode::kInfer);
@@ -78,6 +89,9 @@ std::map<std::string, double> validate(const std::vector<Sample>& samples, const
       if (skel) {
         pj = pred_joints.middleCols(i * j, j);
         add(s.synthetic, kJ2j, rig::j2j(pj, gt_joints));
+        if (config.per_joint_errors)
+          for (int k = 0; k < rig::kNumJoints; ++k)
+            add(s.synthetic, kSlots + k, 0.5 * static_cast<double>((pj.col(k) - gt_joints.col(k)).norm()));
       }
       auto skin_at_vertices = [&](const nn::Mat<float>& point_skin) {
         const mesh::MatrixXf ps = point_skin.middleCols(i * n, n);
@@ -108,8 +122,8 @@ std::map<std::string, double> validate(const std::vector<Sample>& samples, const
           break;
         }
       }
-      acc[3 * kSlots] += 1;
-      acc[static_cast<std::size_t>(3 * kSlots + (s.synthetic ? 2 : 1))] += 1;
+      acc[3 * kGroupSlots] += 1;
+      acc[static_cast<std::size_t>(3 * kGroupSlots + (s.synthetic ? 2 : 1))] += 1;
     }
   }
   // Which metrics exist depends on the mode and the models only (a rank without samples
@@ -122,17 +136,20 @@ std::map<std::string, double> validate(const std::vector<Sample>& samples, const
   comm.allreduce_sum(std::span<double>(acc));
 
   std::map<std::string, double> out;
-  const double total = acc[3 * kSlots], real = acc[3 * kSlots + 1], synth = acc[3 * kSlots + 2];
+  const double total = acc[3 * kGroupSlots], real = acc[3 * kGroupSlots + 1], synth = acc[3 * kGroupSlots + 2];
   if (total == 0) return out;
-  for (int s = 0; s < kSlots; ++s) {
-    if (!used[static_cast<std::size_t>(s)]) continue;
-    out[kSlotNames[static_cast<std::size_t>(s)]] = acc[static_cast<std::size_t>(s)] / total;
+  auto put = [&](int slot, const std::string& name) {
+    out[name] = acc[static_cast<std::size_t>(slot)] / total;
     if (real > 0 && synth > 0) {
-      out[std::string("real.") + kSlotNames[static_cast<std::size_t>(s)]] = acc[static_cast<std::size_t>(kSlots + s)] / real;
-      out[std::string("synthetic.") + kSlotNames[static_cast<std::size_t>(s)]] =
-          acc[static_cast<std::size_t>(2 * kSlots + s)] / synth;
+      out["real." + name] = acc[static_cast<std::size_t>(kGroupSlots + slot)] / real;
+      out["synthetic." + name] = acc[static_cast<std::size_t>(2 * kGroupSlots + slot)] / synth;
     }
-  }
+  };
+  for (int s = 0; s < kSlots; ++s)
+    if (used[static_cast<std::size_t>(s)]) put(s, kSlotNames[static_cast<std::size_t>(s)]);
+  if (used[kJ2j] && config.per_joint_errors)
+    for (int k = 0; k < rig::kNumJoints; ++k)
+      put(kSlots + k, "joint_error." + std::string(rig::kJointNames[static_cast<std::size_t>(k)]));
   out["characters"] = total;
   return out;
 }

@@ -10,6 +10,9 @@
 //               skeleton also j2j, skin_l1_pred_joints, vertex_loss_pred_joints (the skin
 //               network on predicted joints, the way it is used)
 //   end_to_end  j2j, skin_l1, vertex_loss (everything predicted)
+// With config.per_joint_errors also joint_error.<name> wherever j2j is.  With
+// config.section_centring the predicted joints are re-centred on each sample's mesh
+// (core/predict/section_centring.h) before anything is scored or the skin runs on them.
 #pragma once
 
 #include "core/models/model.h"

@@ -43,7 +43,11 @@ std::string served_checkpoint(const char* name) { return (kRepo / "models" / (st
 TEST(ShippedModels, BeatTheTemplateFloorAtRestAndReposed) {
   const std::string config = write_config();
   for (const double repose : {0.0, 30.0}) {
-    EvaluateOptions floor{config, "", "", true, repose, 2};
+    EvaluateOptions floor;
+    floor.config_path = config;
+    floor.use_template = true;
+    floor.repose_deg = repose;
+    floor.threads = 2;
     // Scored as served: predict::RiggerOptions' skin pruning, clouds and mirror average.
     const predict::RiggerOptions served;
     EvaluateOptions shipped{.config_path = config,
@@ -54,7 +58,9 @@ TEST(ShippedModels, BeatTheTemplateFloorAtRestAndReposed) {
                             .mirror_average = served.mirror_average,
                             .max_influences = served.transfer.max_influences,
                             .min_weight = served.transfer.min_weight,
-                            .clouds = served.clouds};
+                            .clouds = served.clouds,
+                            .centre_joints = served.section_centring.joints,
+                            .per_joint = false};
     const nlohmann::json floor_result = evaluate(floor);
     ASSERT_GE(floor_result["characters"].get<int>(), 5);
     const nlohmann::json f = floor_result["metrics"], m = evaluate(shipped)["metrics"];

@@ -17,7 +17,7 @@ namespace fs = std::filesystem;
 
 TEST(PredictByReferenceE2E, AMeshOverTheMessageLimitIsRiggedThroughABatchJob) {
   LiveService service(LiveServiceOptions{
-      .ranks = 2, .server_flags = {"--max-message-bytes", "1048576", "--chunk-bytes", "262144"}, .name = "byref"});
+      .ranks = 2, .server_flags = {"--max-message-bytes", "1048576", "--chunk-bytes", "262144"}, .tokens = {}, .name = "byref"});
   service.start();
   const fs::path dir = fs::path(service.data_dir()).parent_path() / (fs::path(service.data_dir()).filename().string() + "-client");
   fs::create_directories(dir);

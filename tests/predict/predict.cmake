@@ -1,3 +1,4 @@
 autorig_test(predict_test unit predict/rigger_test.cpp)
 autorig_test(predict_mirror_average_test unit predict/mirror_average_test.cpp)
 autorig_test(predict_cloud_ensemble_test unit predict/cloud_ensemble_test.cpp)
+autorig_test(predict_section_centring_test unit predict/section_centring_test.cpp)

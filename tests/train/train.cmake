@@ -5,7 +5,8 @@ autorig_test(train_test unit
   train/dataset_test.cpp
   train/trainer_test.cpp
   train/data_parallel_test.cpp
-  train/tfevents_test.cpp)
+  train/tfevents_test.cpp
+  train/validation_test.cpp)
 autorig_test(train_gradcheck_test gradcheck train/sync_batchnorm_gradcheck_test.cpp)
 autorig_test(train_data_test data train/train_data_test.cpp)
 
