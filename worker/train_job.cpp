@@ -62,8 +62,11 @@ absl::Status write_file(const fs::path& path, std::string_view bytes) {
 }
 
 // The last path component of a member name, or "" for directories and unusable names.
+// The name ends at its first NUL, as Info-ZIP and Python's zipfile read it: the file system
+// would cut it there anyway, after the clash check below ("a\0x" and "a" were both written
+// as "a", the second over the first; found by fuzz_dataset).
 std::string flat_name(const std::string& member) {
-  std::string name = member;
+  std::string name = member.substr(0, member.find('\0'));
   for (char& c : name)
     if (c == '\\') c = '/';
   const auto slash = name.rfind('/');

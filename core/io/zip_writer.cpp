@@ -74,7 +74,11 @@ absl::Status ZipWriter::write_to(const std::function<void(std::string_view)>& si
   if (members_.size() >= 0xFFFF) return absl::InvalidArgumentError("zip: 65535 members or more need zip64");
   std::string central;
   std::uint64_t offset = 0;
-  for (const auto& [name, data] : members_) {
+  for (const auto& member : members_) {
+    // Named references, not a structured binding: clang 14 cannot capture bindings in the
+    // lambda below (C++20 allows it; the fuzz build's clang does not).
+    const std::string& name = member.first;
+    const std::string& data = member.second;
     if (data.size() >= kLimit) return absl::InvalidArgumentError(StrCat("zip: member ", name, " needs zip64"));
     if (offset >= kLimit) return absl::InvalidArgumentError("zip: archive needs zip64");
     const auto crc = static_cast<std::uint32_t>(

@@ -189,7 +189,7 @@ class SceneImporter {
         per_vertex[w.mVertexId].push_back({static_cast<int>(b), w.mWeight});
       }
     }
-    Influences inf;
+    BindInfluences inf;
     for (const auto& list : per_vertex) {
       for (const auto& [slot, w] : list) inf.add(slot, w);
       inf.end_vertex();

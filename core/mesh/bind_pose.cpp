@@ -2,7 +2,7 @@
 
 namespace autorig::mesh {
 
-Matrix3Xf bind_pose_positions(const Matrix3Xf& local, const Influences& inf,
+Matrix3Xf bind_pose_positions(const Matrix3Xf& local, const BindInfluences& inf,
                               const std::vector<Eigen::Matrix4d>& matrices, const Eigen::Matrix4d& fallback,
                               std::int64_t* unweighted) {
   const Eigen::Index n = local.cols();

@@ -17,7 +17,9 @@ namespace autorig::mesh {
 
 // Influences of n vertices in compressed rows: vertex v owns entries
 // [offsets[v], offsets[v+1]) of `slots` (indices into the caller's matrices) and `weights`.
-struct Influences {
+// Not skin_influences.h's Influences (top-k slots): one name for both was an ODR violation,
+// two layouts behind one StatusOr<Influences> in the same program (found by fuzz_predict_request).
+struct BindInfluences {
   std::vector<std::int64_t> offsets = {0};  // n + 1
   std::vector<int> slots;
   std::vector<float> weights;
@@ -29,7 +31,7 @@ struct Influences {
 
 // local: 3 × n.  Returns 3 × n world positions; `unweighted` (if given) gets the count of
 // fallback vertices.
-Matrix3Xf bind_pose_positions(const Matrix3Xf& local, const Influences& influences,
+Matrix3Xf bind_pose_positions(const Matrix3Xf& local, const BindInfluences& influences,
                               const std::vector<Eigen::Matrix4d>& matrices, const Eigen::Matrix4d& fallback,
                               std::int64_t* unweighted);
 

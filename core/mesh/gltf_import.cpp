@@ -67,8 +67,8 @@ int nearest_bone(const GltfScene& scene, const Bones& bones, int node) {
 }
 
 // Per-vertex influences of a skinned primitive; slots index the skin's joints.
-absl::StatusOr<Influences> primitive_influences(const PrimitiveData& prim, std::size_t skin_joints, std::string_view what) {
-  Influences inf;
+absl::StatusOr<BindInfluences> primitive_influences(const PrimitiveData& prim, std::size_t skin_joints, std::string_view what) {
+  BindInfluences inf;
   const Eigen::Index n = prim.positions.cols();
   inf.offsets.reserve(static_cast<std::size_t>(n) + 1);
   for (Eigen::Index v = 0; v < n; ++v) {
@@ -131,7 +131,7 @@ struct Importer {
     const Eigen::Matrix4d& node_world = scene.world[static_cast<std::size_t>(node)];
     const bool skinned = nd.skin >= 0 && !prim.joints.empty();
     Matrix3Xf world;
-    Influences inf;
+    BindInfluences inf;
     if (skinned) {
       auto& cached = skin_cache[static_cast<std::size_t>(nd.skin)];
       if (!cached) {

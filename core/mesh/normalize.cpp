@@ -19,6 +19,10 @@ Normalization fit_normalization(const Eigen::Ref<const Matrix3Xf>& vertices) {
   if (!(n.scale > 0.0f) || !std::isfinite(n.scale))
     throw std::invalid_argument("normalization: degenerate extent " + std::to_string(n.scale) +
                                 " (all vertices at one point, or out of float range)");
+  // So is overflow of lo + hi: x from 1e38 to 3e38 has a finite extent but an infinite
+  // centre, and every normalized point would be NaN or infinite (found by fuzz_predict_request).
+  if (!n.centre.allFinite())
+    throw std::invalid_argument("normalization: the bounding box's centre is out of float range");
   return n;
 }
 

@@ -1,5 +1,7 @@
 #include "core/models/model_config.h"
 
+#include "core/io/bounded_json.h"
+
 #include <nlohmann/json.hpp>
 
 #include <stdexcept>
@@ -53,11 +55,15 @@ void from_json(const nlohmann::json& j, ModelConfig& c) {
     const auto it = j.find(key);
     if (it == j.end()) return;
     ++known;
+    bool fits = false;
     try {
-      it->get_to(value);
+      fits = io::get_exact(*it, value);  // not get_to: it casts 1e300 into an int (undefined)
     } catch (const nlohmann::json::exception& e) {
       throw std::invalid_argument(std::string("model config: bad value for ") + key + ": " + e.what());
     }
+    if (!fits)
+      throw std::invalid_argument(std::string("model config: bad value for ") + key + ": " + it->dump() +
+                                  " does not fit its type");
   });
   if (known != j.size()) {
     ModelConfig probe;

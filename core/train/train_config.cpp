@@ -2,6 +2,7 @@
 // field cannot be half-serialized; unknown keys and bad values name the full key path.
 #include "core/train/train_config.h"
 
+#include "core/io/bounded_json.h"
 #include "core/models/model.h"
 #include "core/nn/losses.h"
 #include "core/predict/test_time.h"
@@ -143,11 +144,12 @@ void read_section(const json& j, const std::string& prefix, Section& section, Vi
     known.insert(key);
     const auto it = j.find(key);
     if (it == j.end()) return;
+    bool fits = false;
     try {
-      it->get_to(value);
+      fits = io::get_exact(*it, value);  // not get_to: it casts 1e300 into an int (undefined)
     } catch (const json::exception&) {
-      throw ConfigError(prefix + key + ": bad value " + it->dump());
     }
+    if (!fits) throw ConfigError(prefix + key + ": bad value " + it->dump());
   });
   for (const auto& item : j.items())
     if (!known.contains(item.key())) throw ConfigError(prefix + item.key() + ": unknown key");

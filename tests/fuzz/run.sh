@@ -23,7 +23,7 @@ seconds=${FUZZ_SECONDS:-20}
 runs=${FUZZ_RUNS:--1}
 jobs=${FUZZ_BUILD_JOBS:-2}
 targets=("$@")
-((${#targets[@]})) || targets=(fuzz_gltf fuzz_npz fuzz_npy fuzz_obj fuzz_assimp fuzz_checkpoint)
+((${#targets[@]})) || targets=(fuzz_gltf fuzz_npz fuzz_npy fuzz_obj fuzz_assimp fuzz_checkpoint fuzz_predict_request fuzz_dataset fuzz_train_config)
 
 sanitize="-fsanitize=address,undefined -fno-sanitize-recover=undefined"
 cmake -S "$root" -B "$build" -G Ninja \
@@ -45,11 +45,13 @@ if [[ -d "$data" ]]; then  # real files too, when the shared data is beside the 
   if ((${#avatars[@]})); then cp -t "$seeds/gltf/" "${avatars[@]:0:2}"; fi
 fi
 
-declare -A seed_dir=([fuzz_gltf]=gltf [fuzz_npz]=npz [fuzz_npy]=npy [fuzz_obj]=obj [fuzz_assimp]=assimp [fuzz_checkpoint]=checkpoint)
+declare -A seed_dir=([fuzz_gltf]=gltf [fuzz_npz]=npz [fuzz_npy]=npy [fuzz_obj]=obj [fuzz_assimp]=assimp [fuzz_checkpoint]=checkpoint
+                    [fuzz_predict_request]=predict [fuzz_dataset]=dataset [fuzz_train_config]=train_config)
 declare -A extra=([fuzz_assimp]="-detect_leaks=0 -fork=1 -ignore_timeouts=1 -ignore_crashes=1")
 declare -A asan_env=([fuzz_assimp]="ASAN_OPTIONS=detect_leaks=0")  # fork mode's children exit with LSan on
 declare -A advisory=([fuzz_assimp]=1)
-declare -A max_len=([fuzz_gltf]=131072 [fuzz_npz]=16384 [fuzz_npy]=4096 [fuzz_obj]=8192 [fuzz_assimp]=65536 [fuzz_checkpoint]=16384)
+declare -A max_len=([fuzz_gltf]=131072 [fuzz_npz]=16384 [fuzz_npy]=4096 [fuzz_obj]=8192 [fuzz_assimp]=65536 [fuzz_checkpoint]=16384
+                   [fuzz_predict_request]=16384 [fuzz_dataset]=16384 [fuzz_train_config]=4096)
 mkdir -p "$build/artifacts"
 status=0
 for t in "${targets[@]}"; do

@@ -82,5 +82,20 @@ TEST(Normalize, DegenerateInputIsRejected) {
   EXPECT_THROW(fit_normalization(v), std::invalid_argument);
 }
 
+// A finite extent whose centre overflows: (1e38 + 3e38) / 2 is infinite in float, and every
+// normalized point NaN.  It used to be accepted (and a faceless cloud like it was admitted).
+TEST(Normalize, ACentreBeyondFloatRangeIsRejected) {
+  Matrix3Xf v = box_vertices();
+  v.row(0).setConstant(1e38f);
+  v(0, 0) = 3e38f;
+  EXPECT_THROW(fit_normalization(v), std::invalid_argument);
+  v.row(0) *= -1.f;
+  EXPECT_THROW(fit_normalization(v), std::invalid_argument);
+  v.row(0).setConstant(1e38f);
+  v(0, 0) = 2e38f;  // the centre 1.5e38 fits
+  const Normalization n = fit_normalization(v);
+  EXPECT_TRUE(n.apply(v).allFinite());
+}
+
 }  // namespace
 }  // namespace autorig::mesh

@@ -1,10 +1,15 @@
 #include "core/mesh/skin_influences.h"
 
+#include "core/mesh/bind_pose.h"  // both in one translation unit: their types must not share a name
+
 #include <gtest/gtest.h>
+
+#include <absl/status/statusor.h>
 
 #include <cmath>
 #include <limits>
 #include <random>
+#include <type_traits>
 
 namespace autorig::mesh {
 namespace {
@@ -128,6 +133,29 @@ TEST(TopInfluences, SumsToOneOnRandomColumns) {
       EXPECT_LE(std::abs(sum - 1.0), 6e-8) << "vertex " << v;
     }
   }
+}
+
+// The importers' compressed rows (bind_pose.h) were also called mesh::Influences: two
+// layouts under one name in one program (an ODR violation).  The implicit members and
+// StatusOr<Influences> of one were linked into the code of the other; the glTF importer's
+// move of its rows then read past them (ASan, fuzz_predict_request on a skinned GLB).
+TEST(TopInfluences, IsNotTheImportersBindInfluences) {
+  static_assert(!std::is_same_v<Influences, BindInfluences>);
+  BindInfluences rows;
+  rows.add(1, 0.5f);
+  rows.add(2, 0.5f);
+  rows.end_vertex();
+  absl::StatusOr<BindInfluences> moved_rows = std::move(rows);
+  ASSERT_TRUE(moved_rows.ok());
+  EXPECT_EQ(moved_rows->vertices(), 1);
+  EXPECT_EQ(moved_rows->slots, (std::vector<int>{1, 2}));
+  absl::StatusOr<Influences> top = top_influences(Case({0.25f, 0.75f}).skin, 4, Matrix3Xf::Zero(3, 1),
+                                                  Matrix3Xf::Zero(3, 2));
+  ASSERT_TRUE(top.ok()) << top.status();
+  const Influences moved_top = *std::move(top);
+  EXPECT_EQ(moved_top.slots, 4);
+  EXPECT_EQ(moved_top.joint(0, 0), 1);
+  EXPECT_FLOAT_EQ(moved_top.weight(0, 0), 0.75f);
 }
 
 }  // namespace

@@ -83,6 +83,16 @@ TEST(MeshValidationTest, RefusesWhatTheRiggerWouldRefuse) {
   huge.mutable_mesh()->mutable_arrays()->set_vertices(0, -3e38f);
   huge.mutable_mesh()->mutable_arrays()->set_vertices(3, 3e38f);
   EXPECT_NE(message_of(huge).find("beyond float range"), std::string::npos) << message_of(huge);
+
+  // A finite extent with an infinite centre: x from 1e38 to 3e38, no faces, enough
+  // vertices to sample from.  It was admitted, and normalized to NaN by the rigger
+  // (fuzz_predict_request).
+  v1::PredictRequest far;
+  auto* cloud = far.mutable_mesh()->mutable_arrays();
+  for (int i = 0; i < 1024; ++i)
+    for (float c : {1e38f + 2e38f * (static_cast<float>(i) / 1023.f), static_cast<float>(i % 7), static_cast<float>(i % 5)})
+      cloud->add_vertices(c);
+  EXPECT_NE(message_of(far).find("beyond float range"), std::string::npos) << message_of(far);
 }
 
 TEST(MeshValidationTest, AMeshOverTheVertexLimitNamesTheLimit) {

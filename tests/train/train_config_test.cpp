@@ -76,6 +76,62 @@ TEST(TrainConfig, ErrorsNameTheKey) {
   expect_error(j, "batchnorm");
 }
 
+// A number goes into a field only if it fits the field's type.  nlohmann's get_to cast it:
+// 1.6e116 into model.feat (an int) was undefined behaviour (UBSan, fuzz_train_config),
+// 4294967297 epochs became 1, a seed of -1 became 2^64 - 1, 2.5 epochs became 2.
+TEST(TrainConfig, NumbersMustFitTheirFields) {
+  const json base = to_json(testing::tiny_config());
+  auto expect_error = [&](const json& j, const std::string& key) {
+    auto r = parse_train_config(j);
+    ASSERT_FALSE(r.ok()) << key << " in " << j.dump();
+    EXPECT_EQ(r.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(r.status().message().find(key), std::string::npos) << r.status();
+  };
+  for (const json& bad : {json(1.6777e116), json(1e300), json(4294967297ull), json(-4294967295ll), json(2.5), json(true)}) {
+    json j = base;
+    j["model"]["feat"] = bad;
+    expect_error(j, "feat");
+    j = base;
+    j["epochs"] = bad;
+    expect_error(j, "epochs");
+    j = base;
+    j["validation"]["batch_size"] = bad;
+    expect_error(j, "validation.batch_size");
+  }
+  for (const json& bad : {json(-1), json(1e30), json(-0.5)}) {
+    json j = base;
+    j["seed"] = bad;
+    expect_error(j, "seed");
+    j = base;
+    j["model"]["seed"] = bad;
+    expect_error(j, "seed");
+  }
+  json j = base;
+  j["optim"]["lr"] = true;
+  expect_error(j, "optim.lr");
+  j = base;
+  j["drop_last"] = 1;
+  expect_error(j, "drop_last");
+
+  // What fits is read as before: integers, integral floats, integers into doubles.
+  j = base;
+  j["epochs"] = 3.0;
+  j["seed"] = 18446744073709551615ull;
+  j["model"]["feat"] = 64;
+  j["optim"]["lr"] = 1;
+  j["data"]["split_seed"] = 1e3;
+  auto r = parse_train_config(j);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(r->epochs, 3);
+  EXPECT_EQ(r->seed, 18446744073709551615ull);
+  EXPECT_EQ(r->model.feat, 64);
+  EXPECT_EQ(r->optim.lr, 1.0);
+  EXPECT_EQ(r->data.split_seed, 1000u);
+  auto back = parse_train_config(to_json(*r));
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(to_json(*back), to_json(*r));
+}
+
 }  // namespace
 }  // namespace autorig::train
 

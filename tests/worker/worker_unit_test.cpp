@@ -629,6 +629,34 @@ TEST(UnpackDataset, ZipMembersAreWrittenFlatAndCannotEscape) {
   EXPECT_FALSE(unpack_dataset("PK\x03\x04 broken", "set.zip", (dir.path() / "broken").string()).ok());
 }
 
+// A member name ends at its first NUL (the file system cuts it there): "a\0x" is "a", so a
+// member "a" after it is numbered, not written over it.  Both used to land in "a".
+TEST(UnpackDataset, ANameEndsAtItsFirstNul) {
+  TempDir dir;
+  io::NpzWriter zip;
+  ASSERT_TRUE(zip.add_encoded("a.npyQx", "first").ok());  // the writer refuses a NUL: patched below
+  ASSERT_TRUE(zip.add_encoded("a", "second").ok());
+  ASSERT_TRUE(zip.add_encoded("QQ", "third").ok());  // a name that starts with a NUL: skipped
+  absl::StatusOr<std::string> bytes = zip.finish();
+  ASSERT_TRUE(bytes.ok());
+  auto patch = [&](std::string_view from, const std::string& to) {  // local and central header
+    ASSERT_EQ(from.size(), to.size());
+    for (std::size_t at = bytes->find(from); at != std::string::npos; at = bytes->find(from))
+      bytes->replace(at, from.size(), to);
+  };
+  patch("a.npyQx.npy", std::string("a.npy\0x.npy", 11));
+  patch("QQ.npy", std::string("\0Q.npy", 6));
+  const fs::path out = dir.path() / "data";
+  absl::StatusOr<int> n = unpack_dataset(*bytes, "set.zip", out.string());
+  ASSERT_TRUE(n.ok()) << n.status();
+  EXPECT_EQ(*n, 2);
+  EXPECT_EQ(read_all(out / "a.npy"), "first");
+  EXPECT_EQ(read_all(out / "a-2.npy"), "second");
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(out)) files += e.is_regular_file() ? 1 : 0;
+  EXPECT_EQ(files, 2);
+}
+
 TEST(UnpackDataset, OneFileAndNpzStayWhole) {
   TempDir dir;
   absl::StatusOr<int> glb = unpack_dataset("glTF....", "hero.glb", (dir.path() / "one").string());
