@@ -15,7 +15,6 @@ add_library(autorig_server
   artifact_files.cpp
   auth.cpp
   task_pool.cpp
-  assimp_sandbox.cpp
   stream_timer.cpp
   # durable state
   job_store.cpp
@@ -45,16 +44,12 @@ add_library(autorig_server
   server.cpp)
 add_library(autorig::server ALIAS autorig_server)
 target_link_libraries(autorig_server
-  PUBLIC autorig::core autorig::proto autorig::predict_layout gRPC::grpc++ gRPC::grpc++_reflection SQLite::SQLite3 OpenSSL::Crypto
+  PUBLIC autorig::core autorig::sandbox autorig::proto autorig::predict_layout gRPC::grpc++ gRPC::grpc++_reflection SQLite::SQLite3 OpenSSL::Crypto
          spdlog::spdlog prometheus-cpp::core prometheus-cpp::pull
   PRIVATE autorig::warnings)
 
-# The sandbox for assimp's formats (assimp_sandbox.h); built before the library that runs it.
-add_executable(rig-import rig_import_main.cpp)
-target_link_libraries(rig-import PRIVATE autorig::core absl::strings autorig::warnings)
-add_dependencies(autorig_server rig-import)
-target_compile_definitions(autorig_server PRIVATE AUTORIG_RIG_IMPORT_PATH="$<TARGET_FILE:rig-import>")
 
 add_executable(rig-server main.cpp)
 target_link_libraries(rig-server PRIVATE autorig_server autorig::warnings)
+autorig_needs_rig_import(rig-server)
 target_compile_definitions(rig-server PRIVATE AUTORIG_DEFAULT_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")

@@ -59,7 +59,7 @@ absl::Status validate_mesh_arrays(const v1::MeshArrays& mesh, const ServerConfig
 }
 
 absl::StatusOr<DecodedPredict> decode_predict_request(const v1::PredictRequest& request, const ServerConfig& config,
-                                                      const SandboxLimits* sandbox) {
+                                                      const sandbox::SandboxLimits* sandbox) {
   if (request.request_id().size() > 128) return invalid("request_id", "longer than 128 bytes");
   AR_RETURN_IF_ERROR(validate_joints(request));
   AR_RETURN_IF_ERROR(convert::check_predict_options(request.options(), "options"));
@@ -78,7 +78,7 @@ absl::StatusOr<DecodedPredict> decode_predict_request(const v1::PredictRequest& 
       limits.max_bones = config.max_bones;
       limits.max_file_bytes = config.max_message_bytes;
       limits.max_decoded_bytes = config.max_decoded_bytes;
-      if (sandbox != nullptr) limits = sandboxed(std::move(limits), *sandbox);
+      if (sandbox != nullptr) limits = sandbox::sandboxed(std::move(limits), *sandbox);
       const std::string source = file.format_hint().empty() ? "mesh.file" : absl::StrCat("mesh.file (", file.format_hint(), ")");
       absl::StatusOr<mesh::RiggedAsset> asset = mesh::import_asset_bytes(file.data(), file.format_hint(), limits, source);
       if (!asset.ok()) {

@@ -8,7 +8,7 @@
 
 #include "autorig/v1/rig_service.pb.h"
 #include "autorig/v1/worker_service.pb.h"
-#include "server/assimp_sandbox.h"
+#include "sandbox/assimp_sandbox.h"
 #include "server/config.h"
 
 #include <absl/status/statusor.h>
@@ -25,7 +25,7 @@ struct DecodedPredict {
 
 absl::StatusOr<DecodedPredict> decode_predict_request(const autorig::v1::PredictRequest& request,
                                                       const ServerConfig& config,
-                                                      const SandboxLimits* sandbox = nullptr);
+                                                      const sandbox::SandboxLimits* sandbox = nullptr);
 
 // The checks on raw arrays alone (also applied to decoded files).
 absl::Status validate_mesh_arrays(const autorig::v1::MeshArrays& mesh, const ServerConfig& config,

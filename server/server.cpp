@@ -78,7 +78,7 @@ struct RigServer::Parts {
   std::unique_ptr<ChangeFeed> changes;
   std::unique_ptr<TaskPool> decode_pool;
   StreamTimer stream_timer;  // outlives the services' streams (grpc_server is destroyed first)
-  SandboxLimits import_sandbox;
+  sandbox::SandboxLimits import_sandbox;
   std::atomic<bool> draining{false};
   std::unique_ptr<RigServiceImpl> rig_service;
   std::unique_ptr<WorkerServiceImpl> worker_service;
@@ -146,7 +146,7 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
   p->store->set_listener([raw](const std::string& job_id) { raw->changes->post(job_id); });
   if (absl::StatusOr<std::map<int, std::int64_t>> counts = p->store->count_by_state(); counts.ok())
     p->metrics.jobs_by_state(*counts);
-  p->import_sandbox.helper = options.import_helper.empty() ? default_import_helper() : options.import_helper;
+  p->import_sandbox.helper = options.import_helper.empty() ? sandbox::default_import_helper() : options.import_helper;
   p->import_sandbox.timeout = Millis(config.import_timeout_ms);
   p->import_sandbox.memory_bytes = config.import_memory_bytes;
   if (p->import_sandbox.helper.empty())

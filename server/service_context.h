@@ -2,7 +2,7 @@
 #pragma once
 
 #include "server/artifact_files.h"
-#include "server/assimp_sandbox.h"
+#include "sandbox/assimp_sandbox.h"
 #include "server/auth.h"
 #include "server/clock.h"
 #include "server/config.h"
@@ -37,7 +37,7 @@ struct ServiceContext {
   ServerMetrics& metrics;
   TaskPool& decode_pool;
   StreamTimer& stream_timer;
-  const SandboxLimits& import_sandbox;  // FBX / COLLADA / PLY / STL go through rig-import
+  const sandbox::SandboxLimits& import_sandbox;  // FBX / COLLADA / PLY / STL go through rig-import
   const TokenSet& tokens;         // RigService calls that change state
   const TokenSet& worker_tokens;  // every WorkerService call
   std::atomic<bool>& draining;

@@ -33,7 +33,8 @@ target_link_libraries(autorig_worker
   PRIVATE autorig::warnings)
 
 add_executable(rig-worker rig_worker.cpp)
-target_link_libraries(rig-worker PRIVATE autorig::worker autorig::mpi autorig::warnings)
+target_link_libraries(rig-worker PRIVATE autorig::worker autorig::mpi autorig::sandbox autorig::warnings)
+autorig_needs_rig_import(rig-worker)
 target_compile_definitions(rig-worker PRIVATE
   AUTORIG_SOURCE_DIR="${PROJECT_SOURCE_DIR}" AUTORIG_VERSION="${PROJECT_VERSION}")
 include(train.cmake)

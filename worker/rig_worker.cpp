@@ -1,5 +1,6 @@
 // rig-worker: `mpirun -np N rig-worker --server ADDR`.  Rank 0 talks to rig-server's
 // WorkerService; every rank computes (docs/worker.md).
+#include "sandbox/assimp_sandbox.h"
 #include "worker/artifact_client.h"
 #include "worker/mpi_communicator.h"
 #include "worker/worker_loop.h"
@@ -99,10 +100,20 @@ int main(int argc, char** argv) {
   rigger_options.clouds = options->clouds;
   RiggerCache riggers(&pool, rank_dir, static_cast<std::size_t>(options->model_cache), rigger_options);
   PredictRunner predict(comm, riggers);
+  // Dataset files in assimp's formats are read in rig-import, never in a rank.
+  sandbox::SandboxLimits import_sandbox;
+  import_sandbox.helper = options->import_helper.empty() ? sandbox::default_import_helper() : options->import_helper;
+  import_sandbox.timeout = std::chrono::milliseconds(options->import_timeout_ms);
+  import_sandbox.memory_bytes = options->import_memory_bytes;
+  if (import_sandbox.helper.empty())
+    spdlog::warn("event=import_helper_missing rank={} effect=\"FBX, COLLADA, PLY and STL dataset files are refused\"",
+                 comm.rank());
+  const mesh::ImportLimits dataset_import = sandbox::sandboxed(mesh::ImportLimits{}, import_sandbox);
   TrainRunnerOptions train_options;
   train_options.cache_dir = options->cache_dir;
   train_options.default_data = options->default_data;
   train_options.unpack.max_total_bytes = options->max_dataset_bytes;
+  train_options.import = dataset_import;
   TrainRunner train(comm, &pool, train_options);
   spdlog::info("event=worker_start pid={} ranks={} local_ranks={} threads_per_rank={} cores={} server={} version={} "
                "cache_dir={} models_dir={} default_data={}",
@@ -153,6 +164,7 @@ int main(int argc, char** argv) {
       co.stall_timeout = std::chrono::milliseconds(options->stall_timeout_ms);
       co.batch.cache_dir = options->cache_dir;  // batch-prediction jobs: jobs/<job>/<lease>/
       co.batch.unpack.max_total_bytes = options->max_dataset_bytes;
+      co.batch.import = sandbox::sandboxed(co.batch.import, import_sandbox);
       coordinator_owner =
           std::make_unique<Coordinator>(comm, *link, predict, train, *resolver, *artifacts, stop, co);
       coordinator.store(coordinator_owner.get());

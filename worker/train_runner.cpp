@@ -124,6 +124,7 @@ TrainRunner::Outcome TrainRunner::collective(const json& plan, const std::string
   train::TrainEnvironment env;
   env.comm = &comm_;
   env.pool = pool_;
+  env.import = options_.import;
   env.observer = comm_.rank() == 0 ? observer : nullptr;
   env.output_dir = out.string();
   // Every rank takes part in the resume (rank 0 reads the file and broadcasts the state).

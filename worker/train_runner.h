@@ -21,6 +21,7 @@
 //        error              → FinishJob(FAILED, error)
 #pragma once
 
+#include "core/mesh/asset.h"
 #include "core/nn/thread_pool.h"
 #include "core/train/communicator.h"
 #include "worker/artifact_client.h"
@@ -38,6 +39,7 @@ struct TrainRunnerOptions {
   std::string cache_dir;     // datasets/, jobs/ under it
   std::string default_data;  // the server's default data: a directory on every rank
   UnpackLimits unpack;
+  mesh::ImportLimits import;  // how the dataset's files are read (train::TrainEnvironment::import)
 };
 
 // Rank 0's connection for a job: artifacts, the job calls, the lease flags, shutdown.

@@ -30,6 +30,10 @@ std::string worker_usage() {
          "                        server requeues it (default 600000; 0 = never)\n"
          "  --max-message-bytes N gRPC message limit (default 268435456)\n"
          "  --max-dataset-bytes N unpacked dataset limit (default 8 GiB)\n"
+         "  --import-helper P     rig-import, which reads FBX/COLLADA/PLY/STL dataset files in a\n"
+         "                        sandbox (default: next to rig-worker, else this build's)\n"
+         "  --import-timeout-ms MS  a dataset file rig-import has not read by then fails (default 30000)\n"
+         "  --import-memory-bytes N rig-import's address-space limit (default 4 GiB)\n"
          "  --log-level L         trace|debug|info|warn|error (default info)\n";
 }
 
@@ -87,6 +91,9 @@ absl::StatusOr<WorkerOptions> parse_worker_options(const std::vector<std::string
     else if (a == "--stall-timeout-ms") s = number(&o.stall_timeout_ms, 0);
     else if (a == "--max-message-bytes") s = number(&o.max_message_bytes, 1024);
     else if (a == "--max-dataset-bytes") s = number(&o.max_dataset_bytes, 1);
+    else if (a == "--import-helper") o.import_helper = v;
+    else if (a == "--import-timeout-ms") s = number(&o.import_timeout_ms, 1);
+    else if (a == "--import-memory-bytes") s = number(&o.import_memory_bytes, 64 << 20);
     else if (a == "--log-level") o.log_level = v;
     else return absl::InvalidArgumentError(absl::StrCat("unknown flag ", a, "\n", worker_usage()));
     if (!s.ok()) return s;

@@ -28,6 +28,12 @@ struct WorkerOptions {
   std::int64_t stall_timeout_ms = 600'000; // --stall-timeout-ms: a job silent this long gives its lease up; 0 = never
   int max_message_bytes = 256 << 20;       // --max-message-bytes
   std::uint64_t max_dataset_bytes = 8ull << 30;  // --max-dataset-bytes (unpacked)
+  // Dataset files in assimp's formats (FBX, COLLADA, PLY, STL) are read in rig-import
+  // (sandbox/assimp_sandbox.h), as rig-server reads requests: a hostile file in a dataset
+  // cannot hang or abort a rank.
+  std::string import_helper;                // --import-helper; empty = next to rig-worker or this build's
+  std::int64_t import_timeout_ms = 30'000;  // --import-timeout-ms, per file
+  std::int64_t import_memory_bytes = 4ll << 30;  // --import-memory-bytes, the child's address space
   std::string log_level = "info";          // --log-level trace|debug|info|warn|error
   bool help = false;
 };

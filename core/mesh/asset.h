@@ -72,6 +72,8 @@ struct RiggedAsset {
 };
 
 // Explicit, configurable limits for untrusted input.
+struct PackedGlb;  // glb_pack.h
+
 struct ImportLimits {
   std::int64_t max_vertices = 2'000'000;
   std::int64_t max_faces = 4'000'000;
@@ -84,11 +86,15 @@ struct ImportLimits {
   std::int64_t max_nodes = 100'000;
   std::int64_t max_node_depth = 1'000;
   // How the assimp formats (FBX, COLLADA, PLY, STL) are read; unset: assimp in this
-  // process.  rig-server sets a sandboxed reader (server/assimp_sandbox.h): assimp hangs and
+  // process.  rig-server sets a sandboxed reader (sandbox/assimp_sandbox.h): assimp hangs and
   // leaks on some hostile files (docs/security.md).
   std::function<absl::StatusOr<RiggedAsset>(std::string_view bytes, const std::string& format,
                                             const std::string& source, const ImportLimits& limits)>
       assimp_reader;
+  // How OBJ / FBX / COLLADA files are converted to a GLB that keeps their materials
+  // (read_self_contained, assimp_gltf.h); unset: assimp in this process.  The worker sets
+  // a sandboxed one for dataset files.
+  std::function<absl::StatusOr<PackedGlb>(const std::string& path, const ImportLimits& limits)> assimp_converter;
 };
 
 }  // namespace autorig::mesh

@@ -1,5 +1,5 @@
 // A RiggedAsset as bytes, for handing an import from one process to another on the same
-// machine (rig-import, the assimp sandbox: server/assimp_sandbox.h).  Native byte order;
+// machine (rig-import, the assimp sandbox: sandbox/assimp_sandbox.h).  Native byte order;
 // the skin goes as its non-zero entries.  decode_asset checks every count against the bytes
 // present and `limits`, and every index (faces, parents, skin, humanoid bones) against what
 // it indexes, so a damaged or hostile stream is an InvalidArgument, never a bad asset.

@@ -24,7 +24,7 @@ absl::StatusOr<SelfContained> read_self_contained(const std::string& path, const
   SelfContained out;
   out.format_hint = ext;
   if (ext == "obj" || ext == "fbx" || ext == "dae") {
-    auto converted = assimp_to_glb(path, limits);
+    auto converted = limits.assimp_converter ? limits.assimp_converter(path, limits) : assimp_to_glb(path, limits);
     if (converted.ok()) {
       out.bytes = std::move(converted->glb);
       out.format_hint = "glb";

@@ -46,9 +46,9 @@ struct Loaded {
   std::string warning;
 };
 
-Loaded load_one(const std::string& path) {
+Loaded load_one(const std::string& path, const mesh::ImportLimits& import) {
   Loaded out;
-  auto asset = mesh::import_asset(path);
+  auto asset = mesh::import_asset(path, import);
   if (!asset.ok()) {
     out.warning = "event=data_skipped file=" + path + " reason=\"" + std::string(asset.status().message()) + "\"";
     return out;
@@ -197,7 +197,8 @@ absl::StatusOr<Character> make_character(std::string name, std::string identity,
   return c;
 }
 
-absl::StatusOr<Dataset> load_dataset(const DataConfig& config, nn::ThreadPool* pool) {
+absl::StatusOr<Dataset> load_dataset(const DataConfig& config, nn::ThreadPool* pool,
+                                     const mesh::ImportLimits& import) {
   auto files = list_data_files(config);
   if (!files.ok()) return files.status();
   Dataset d;
@@ -205,7 +206,7 @@ absl::StatusOr<Dataset> load_dataset(const DataConfig& config, nn::ThreadPool* p
   const int tasks = pool ? pool->threads() : 1;
   auto work = [&](int task) {
     for (std::size_t i = static_cast<std::size_t>(task); i < files->size(); i += static_cast<std::size_t>(tasks))
-      loaded[i] = load_one((*files)[i]);
+      loaded[i] = load_one((*files)[i], import);
   };
   if (pool) pool->run(tasks, [&](int t) { work(t); });
   else work(0);

@@ -55,7 +55,8 @@ absl::StatusOr<std::vector<std::string>> list_data_files(const DataConfig& confi
 
 // Imports, maps, normalizes and splits.  A file that fails to import, is unrigged or lacks
 // one of the 22 joints is skipped with a warning.  `pool` may be null.
-absl::StatusOr<Dataset> load_dataset(const DataConfig& config, nn::ThreadPool* pool);
+absl::StatusOr<Dataset> load_dataset(const DataConfig& config, nn::ThreadPool* pool,
+                                     const mesh::ImportLimits& import = {});
 
 // A rigged asset and its StandardRig as a Character (normalized here).  InvalidArgument when
 // the skin is not 22 × V or the geometry cannot be normalized.

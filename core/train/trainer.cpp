@@ -231,7 +231,7 @@ absl::Status Run::setup() {
   }
   if (auto st = build_models(); !st.ok()) return st;
 
-  auto data = load_dataset(c_.data, env_.pool);
+  auto data = load_dataset(c_.data, env_.pool, env_.import);
   if (!data.ok()) return data.status();
   data_ = std::move(*data);
   for (const auto& w : data_.warnings) warn(w);

@@ -9,6 +9,7 @@
 //   * checkpoints are files written by rank 0 under TrainEnvironment::output_dir.
 #pragma once
 
+#include "core/mesh/asset.h"
 #include "core/nn/thread_pool.h"
 #include "core/train/communicator.h"
 #include "core/train/train_config.h"
@@ -78,6 +79,8 @@ struct TrainEnvironment {
   // Wall-clock seconds since the Unix epoch (log timestamps, step and epoch timing);
   // null = the system clock.  Injected so tests are exact.
   std::function<double()> clock;
+  // How the data files are read (a worker's sandbox for assimp's formats; default: in process).
+  mesh::ImportLimits import;
 };
 
 enum class TrainOutcome { kCompleted, kStopped };

@@ -48,7 +48,7 @@ if(AUTORIG_FUZZ)
   # parsers: the rigger's input checks, the options check, the sandbox hook, and the
   # rigged-export sources that hold is_gltf_family.
   add_library(autorig_fuzz_server STATIC
-    ${PROJECT_SOURCE_DIR}/server/mesh_validation.cpp ${PROJECT_SOURCE_DIR}/server/assimp_sandbox.cpp
+    ${PROJECT_SOURCE_DIR}/server/mesh_validation.cpp ${PROJECT_SOURCE_DIR}/sandbox/assimp_sandbox.cpp
     ${PROJECT_SOURCE_DIR}/proto/convert/predict_options.cpp
     ${PROJECT_SOURCE_DIR}/core/predict/rig_input.cpp ${PROJECT_SOURCE_DIR}/core/mesh/normalize.cpp
     ${PROJECT_SOURCE_DIR}/core/mesh/gltf_rig_export.cpp ${PROJECT_SOURCE_DIR}/core/mesh/glb_export.cpp

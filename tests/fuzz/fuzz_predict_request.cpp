@@ -50,7 +50,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   static const ServerConfig config = small_config();
-  static const autorig::server::SandboxLimits no_helper;  // helper "": assimp formats are Unimplemented
+  static const autorig::sandbox::SandboxLimits no_helper;  // helper "": assimp formats are Unimplemented
   v1::PredictRequest request;
   if (!request.ParseFromArray(data, static_cast<int>(size))) return 0;
   const absl::StatusOr<autorig::server::DecodedPredict> decoded =

@@ -19,8 +19,7 @@ autorig_test(server_test unit
   server/metrics_label_test.cpp
   server/retention_test.cpp
   server/stream_timer_test.cpp
-  server/change_feed_test.cpp
-  server/assimp_sandbox_test.cpp)
+  server/change_feed_test.cpp)
 target_link_libraries(server_test PRIVATE autorig_server autorig::proto assimp::assimp)
 
 autorig_test(server_integration_test integration
@@ -33,3 +32,8 @@ autorig_test(server_limits_integration_test integration
   server/test_dirs.cpp
   server/server_limits_integration_test.cpp)
 target_link_libraries(server_limits_integration_test PRIVATE autorig_server autorig::proto)
+
+# The assimp sandbox (sandbox/assimp_sandbox.h) and rig-import.
+autorig_test(sandbox_test unit sandbox/assimp_sandbox_test.cpp)
+target_link_libraries(sandbox_test PRIVATE autorig::sandbox assimp::assimp)
+autorig_needs_rig_import(sandbox_test)
