@@ -19,6 +19,7 @@ packages=(
   python3-grpcio python3-grpc-tools python3-numpy  # the Python client (client/python) and its stubs
   blender  # headless imports of the rigged GLBs (tests/integration/blender_inspect.py)
   prometheus  # the integration tests scrape rig-server with a real Prometheus
+  python3-yaml  # deploy/checks/check_k8s.py parses the Kubernetes manifests
   clang libclang-rt-14-dev  # libFuzzer targets, run by `make test` (tests/fuzz/run.sh)
 )
 # npm comes with NodeSource's nodejs; Debian packages it apart.
