@@ -44,6 +44,7 @@ constexpr std::array kFields = {
     Field{"decode_queue_bytes", &ServerConfig::decode_queue_bytes, 1 << 16, kMax},
     Field{"max_watchers_per_job", &ServerConfig::max_watchers_per_job, 1, 1'000'000},
     Field{"max_watchers", &ServerConfig::max_watchers, 1, 10'000'000},
+    Field{"max_watchers_per_peer", &ServerConfig::max_watchers_per_peer, 1, 10'000'000},
     Field{"max_watch_ms", &ServerConfig::max_watch_ms, 10, 7 * 86'400'000ll},
     Field{"lease_timeout_ms", &ServerConfig::lease_timeout_ms, 10, 86'400'000},
     Field{"heartbeat_interval_ms", &ServerConfig::heartbeat_interval_ms, 1, 86'400'000},

@@ -43,6 +43,7 @@ struct ServerConfig {
   // WatchJob streams: per job, and in all.
   std::int64_t max_watchers_per_job = 64;
   std::int64_t max_watchers = 1024;
+  std::int64_t max_watchers_per_peer = 256;  // one client machine's streams (event_hub.h peer_host)
   std::int64_t max_watch_ms = 3'600'000;          // a stream this old ends UNAVAILABLE ("resume with after_sequence")
   // Jobs and workers.
   std::int64_t lease_timeout_ms = 15'000;

@@ -4,27 +4,42 @@
 
 namespace autorig::server {
 
-void EventHub::set_limits(std::size_t max_per_job, std::size_t max_total) {
+void EventHub::set_limits(std::size_t max_per_job, std::size_t max_total, std::size_t max_per_peer) {
   std::lock_guard lock(mu_);
   max_per_job_ = max_per_job;
   max_total_ = max_total;
+  max_per_peer_ = max_per_peer;
 }
 
-bool EventHub::subscribe(const std::string& job_id, JobSubscriber* subscriber) {
+bool EventHub::subscribe(const std::string& job_id, const std::string& peer, JobSubscriber* subscriber) {
   std::lock_guard lock(mu_);
   if (total_ >= max_total_) return false;
-  std::set<JobSubscriber*>& set = subscribers_[job_id];
-  if (set.size() >= max_per_job_) return false;
-  total_ += set.insert(subscriber).second ? 1 : 0;
+  const auto peer_it = per_peer_.find(peer);
+  if (peer_it != per_peer_.end() && peer_it->second >= max_per_peer_) return false;
+  auto job_it = subscribers_.find(job_id);
+  if (job_it != subscribers_.end() && job_it->second.size() >= max_per_job_) return false;
+  if (subscribers_[job_id].insert(subscriber).second) {
+    ++total_;
+    ++per_peer_[peer];
+  }
   return true;
 }
 
-void EventHub::unsubscribe(const std::string& job_id, JobSubscriber* subscriber) {
+void EventHub::unsubscribe(const std::string& job_id, const std::string& peer, JobSubscriber* subscriber) {
   std::lock_guard lock(mu_);
   auto it = subscribers_.find(job_id);
-  if (it == subscribers_.end()) return;
-  total_ -= it->second.erase(subscriber);
+  if (it == subscribers_.end() || it->second.erase(subscriber) == 0) return;
+  --total_;
   if (it->second.empty()) subscribers_.erase(it);
+  if (auto p = per_peer_.find(peer); p != per_peer_.end() && --p->second == 0) per_peer_.erase(p);
+}
+
+std::string peer_host(const std::string& peer) {
+  const std::size_t colon = peer.rfind(':');
+  const std::size_t scheme = peer.find(':');
+  if (colon == std::string::npos || colon == scheme) return peer;  // "unix:/path", no port
+  if (peer.back() == ']') return peer;                             // "ipv6:[::1]" without a port
+  return peer.substr(0, colon);
 }
 
 void EventHub::notify(const std::string& job_id) {

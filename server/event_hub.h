@@ -29,13 +29,15 @@ class JobSubscriber {
 
 class EventHub {
  public:
-  // Bounded: each job's watchers and all of them (a WatchJob beyond → RESOURCE_EXHAUSTED).
-  explicit EventHub(std::size_t max_per_job = 64, std::size_t max_total = 1024)
-      : max_per_job_(max_per_job), max_total_(max_total) {}
-  void set_limits(std::size_t max_per_job, std::size_t max_total);
-  // False (and not subscribed) when the job or the hub has its maximum of subscribers.
-  bool subscribe(const std::string& job_id, JobSubscriber* subscriber);
-  void unsubscribe(const std::string& job_id, JobSubscriber* subscriber);
+  // Bounded: each job's watchers, each peer's and all of them (a WatchJob beyond →
+  // RESOURCE_EXHAUSTED), so one client cannot take every stream.
+  explicit EventHub(std::size_t max_per_job = 64, std::size_t max_total = 1024, std::size_t max_per_peer = 256)
+      : max_per_job_(max_per_job), max_total_(max_total), max_per_peer_(max_per_peer) {}
+  void set_limits(std::size_t max_per_job, std::size_t max_total, std::size_t max_per_peer);
+  // False (and not subscribed) when the job, the peer or the hub has its maximum of
+  // subscribers.  `peer`: who is asking (peer_host() of the call).
+  bool subscribe(const std::string& job_id, const std::string& peer, JobSubscriber* subscriber);
+  void unsubscribe(const std::string& job_id, const std::string& peer, JobSubscriber* subscriber);
   void notify(const std::string& job_id);
   // Tells every subscriber the server stops (streams end with UNAVAILABLE).
   void shutdown();
@@ -43,8 +45,14 @@ class EventHub {
 
  private:
   mutable std::mutex mu_;
-  std::size_t max_per_job_, max_total_, total_ = 0;  // total_: the sets' sizes summed
+  std::size_t max_per_job_, max_total_, max_per_peer_, total_ = 0;  // total_: the sets' sizes summed
   std::map<std::string, std::set<JobSubscriber*>> subscribers_;
+  std::map<std::string, std::size_t> per_peer_;  // peers with at least one subscriber
 };
+
+// The host part of a gRPC peer string: "ipv4:10.0.0.5:41234" → "ipv4:10.0.0.5",
+// "ipv6:[::1]:5000" → "ipv6:[::1]"; a string without a port is returned as it is.  Every
+// connection of one machine counts as one peer (behind a proxy: the proxy).
+std::string peer_host(const std::string& peer);
 
 }  // namespace autorig::server

@@ -35,9 +35,9 @@ grpc::ServerUnaryReactor* RigServiceImpl::SubmitJob(grpc::CallbackServerContext*
   return finish_unary(context, grpc::Status::OK);
 }
 
-grpc::ServerWriteReactor<v1::JobEvent>* RigServiceImpl::WatchJob(grpc::CallbackServerContext*,
+grpc::ServerWriteReactor<v1::JobEvent>* RigServiceImpl::WatchJob(grpc::CallbackServerContext* context,
                                                                  const v1::WatchJobRequest* request) {
-  auto* reactor = new WatchJobReactor(ctx_, request->job_id(), request->after_sequence());
+  auto* reactor = new WatchJobReactor(ctx_, request->job_id(), peer_host(context->peer()), request->after_sequence());
   reactor->start();
   return reactor;
 }

@@ -108,7 +108,8 @@ absl::StatusOr<std::unique_ptr<RigServer>> RigServer::start(const ServerOptions&
   p->options = options;
   const ServerConfig& config = p->options.config;
   p->clock = clock != nullptr ? clock : &p->system_clock;
-  p->hub.set_limits(static_cast<std::size_t>(config.max_watchers_per_job), static_cast<std::size_t>(config.max_watchers));
+  p->hub.set_limits(static_cast<std::size_t>(config.max_watchers_per_job), static_cast<std::size_t>(config.max_watchers),
+                    static_cast<std::size_t>(config.max_watchers_per_peer));
   p->ids = options.seed != 0 ? std::make_unique<IdGenerator>(options.seed) : std::make_unique<IdGenerator>();
   if (!options.tokens_file.empty()) {
     AR_ASSIGN_OR_RETURN(p->tokens, TokenSet::load(options.tokens_file));

@@ -15,8 +15,8 @@ namespace {
 constexpr int kEventsPerRead = 64;
 }
 
-WatchJobReactor::WatchJobReactor(ServiceContext ctx, std::string job_id, std::uint64_t after_sequence)
-    : ctx_(ctx), job_id_(std::move(job_id)), last_sent_(after_sequence) {}
+WatchJobReactor::WatchJobReactor(ServiceContext ctx, std::string job_id, std::string peer, std::uint64_t after_sequence)
+    : ctx_(ctx), job_id_(std::move(job_id)), peer_(std::move(peer)), last_sent_(after_sequence) {}
 
 void WatchJobReactor::start() {
   absl::StatusOr<v1::Job> job = ctx_.store.get(job_id_);
@@ -24,10 +24,11 @@ void WatchJobReactor::start() {
     finish(to_grpc(job.status()));
     return;
   }
-  if (!ctx_.hub.subscribe(job_id_, this)) {
+  if (!ctx_.hub.subscribe(job_id_, peer_, this)) {
     finish(grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
                         "too many WatchJob streams (max_watchers_per_job " +
-                            std::to_string(ctx_.config.max_watchers_per_job) + ", max_watchers " +
+                            std::to_string(ctx_.config.max_watchers_per_job) + ", max_watchers_per_peer " +
+                            std::to_string(ctx_.config.max_watchers_per_peer) + ", max_watchers " +
                             std::to_string(ctx_.config.max_watchers) + "); poll GetJob or retry later"));
     return;
   }
@@ -120,7 +121,7 @@ void WatchJobReactor::OnDone() {
     timer = max_age_timer_;
   }
   ctx_.stream_timer.remove(timer);  // waits out a running expiry, which holds no reference
-  if (subscribed) ctx_.hub.unsubscribe(job_id_, this);
+  if (subscribed) ctx_.hub.unsubscribe(job_id_, peer_, this);
   spdlog::info("event=watch_ended job={} last_sequence={}", job_id_, last_sent_);
   unref();
 }

@@ -19,7 +19,8 @@ namespace autorig::server {
 
 class WatchJobReactor final : public grpc::ServerWriteReactor<autorig::v1::JobEvent>, public JobSubscriber {
  public:
-  WatchJobReactor(ServiceContext ctx, std::string job_id, std::uint64_t after_sequence);
+  // `peer`: the caller's peer_host() (event_hub.h), what the per-peer limit counts.
+  WatchJobReactor(ServiceContext ctx, std::string job_id, std::string peer, std::uint64_t after_sequence);
   // Subscribes and sends the backlog; NOT_FOUND for an unknown job.
   void start();
 
@@ -35,6 +36,7 @@ class WatchJobReactor final : public grpc::ServerWriteReactor<autorig::v1::JobEv
 
   ServiceContext ctx_;
   const std::string job_id_;
+  const std::string peer_;
   std::mutex mu_;
   std::uint64_t last_sent_;
   std::deque<autorig::v1::JobEvent> buffer_;
