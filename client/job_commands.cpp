@@ -225,6 +225,8 @@ int run_jobs(const std::vector<std::string>& raw) {
                   static_cast<unsigned long long>(a.bytes()));
     return exit_code::kOk;
   }
+  // The table shows no spec beyond the model, nor artifacts; --json prints the jobs whole.
+  if (!conn.json) request.set_view(v1::JOB_VIEW_SUMMARY);
   std::vector<v1::Job> jobs;
   for (;;) {
     v1::ListJobsResponse response;

@@ -246,7 +246,7 @@ absl::StatusOr<v1::Job> JobStore::get(const std::string& job_id) {
 }
 
 absl::StatusOr<v1::ListJobsResponse> JobStore::list(v1::JobState state, int limit, const std::string& page_token,
-                                                     std::size_t max_bytes) {
+                                                     std::size_t max_bytes, bool summary) {
   std::int64_t after_ms = 0;
   std::string after_id;
   if (!page_token.empty()) {
@@ -270,8 +270,12 @@ absl::StatusOr<v1::ListJobsResponse> JobStore::list(v1::JobState state, int limi
     AR_ASSIGN_OR_RETURN(bool row, q.step());
     if (!row) break;
     v1::Job job = job_from_row(q);
-    AR_ASSIGN_OR_RETURN(std::vector<v1::Artifact> artifacts, job_artifacts(job.id()));
-    for (auto& a : artifacts) *job.add_artifacts() = std::move(a);
+    if (summary) {
+      if (job.spec().has_train()) job.mutable_spec()->mutable_train()->clear_config_json();
+    } else {
+      AR_ASSIGN_OR_RETURN(std::vector<v1::Artifact> artifacts, job_artifacts(job.id()));
+      for (auto& a : artifacts) *job.add_artifacts() = std::move(a);
+    }
     const std::size_t size = job.ByteSizeLong();
     if (response.jobs_size() == limit || (response.jobs_size() > 0 && bytes + size > max_bytes)) {
       const v1::Job& last = response.jobs(response.jobs_size() - 1);

@@ -98,8 +98,10 @@ class JobStore {
   // Newest first; `page_token` is the previous response's next_page_token.  A page also
   // ends before its jobs (specs, artifacts) weigh more than `max_bytes` (at least one job):
   // a spec's config_json may be megabytes, and 1000 of them must not be built at once.
+  // `summary`: without train.config_json and artifacts (v1::JOB_VIEW_SUMMARY), so a page of
+  // 1000 costs its rows, not their specs, and no artifact query.
   absl::StatusOr<v1::ListJobsResponse> list(v1::JobState state, int limit, const std::string& page_token,
-                                            std::size_t max_bytes = 16u << 20);
+                                            std::size_t max_bytes = 16u << 20, bool summary = false);
   // QUEUED → CANCELLED now; RUNNING → cancel flag (delivered by heartbeats); ended → unchanged.
   absl::StatusOr<v1::Job> cancel(const std::string& job_id, const std::string& reason);
   absl::StatusOr<std::vector<v1::JobEvent>> events_after(const std::string& job_id, std::uint64_t after_sequence,

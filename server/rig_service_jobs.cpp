@@ -56,10 +56,13 @@ grpc::ServerUnaryReactor* RigServiceImpl::ListJobs(grpc::CallbackServerContext* 
     return finish_unary(context, grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "limit: at most 1000"));
   if (!v1::JobState_IsValid(request->state()))
     return finish_unary(context, grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "state: unknown value"));
+  if (!v1::JobView_IsValid(request->view()))
+    return finish_unary(context, grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, "view: unknown value"));
   const int limit = request->limit() == 0 ? 50 : static_cast<int>(request->limit());
   // A page stays well inside one message, whatever its jobs' specs weigh.
-  absl::StatusOr<v1::ListJobsResponse> jobs = ctx_.store.list(request->state(), limit, request->page_token(),
-                                                              static_cast<std::size_t>(ctx_.config.max_message_bytes / 4));
+  absl::StatusOr<v1::ListJobsResponse> jobs =
+      ctx_.store.list(request->state(), limit, request->page_token(), static_cast<std::size_t>(ctx_.config.max_message_bytes / 4),
+                      request->view() == v1::JOB_VIEW_SUMMARY);
   if (!jobs.ok()) return finish_unary(context, to_grpc(jobs.status()));
   *response = std::move(*jobs);
   return finish_unary(context, grpc::Status::OK);

@@ -259,6 +259,34 @@ TEST_F(JobStoreTest, ListPagesStopAtTheirByteBudget) {
   EXPECT_EQ(seen, (std::vector<std::string>{ids[4], ids[3], ids[2], ids[1], ids[0]}));
 }
 
+// The summary view: the same jobs without their config_json and artifacts, so the byte
+// budget fits the whole list in one page.
+TEST_F(JobStoreTest, ASummaryPageLeavesOutConfigsAndArtifacts) {
+  auto store = open();
+  for (int i = 0; i < 5; ++i) {
+    clock_.advance(std::chrono::milliseconds(10));
+    v1::JobSpec spec = train_spec();
+    spec.mutable_train()->set_config_json("{\"note\": \"" + std::string(1 << 20, 'x') + "\"}");
+    ASSERT_TRUE(store->submit("big" + std::to_string(i), spec, 3).ok());
+  }
+  auto full = store->list(v1::JOB_STATE_UNSPECIFIED, 1000, "", 2u << 20);
+  auto summary = store->list(v1::JOB_STATE_UNSPECIFIED, 1000, "", 2u << 20, /*summary=*/true);
+  ASSERT_TRUE(full.ok() && summary.ok());
+  EXPECT_LE(full->jobs_size(), 2);
+  ASSERT_EQ(summary->jobs_size(), 5) << "one page: the summaries weigh bytes, not megabytes";
+  EXPECT_TRUE(summary->next_page_token().empty());
+  for (int i = 0; i < full->jobs_size(); ++i) {
+    const v1::Job& f = full->jobs(i);
+    const v1::Job& s = summary->jobs(i);
+    EXPECT_EQ(s.id(), f.id());
+    EXPECT_EQ(s.state(), f.state());
+    EXPECT_EQ(s.spec().train().model(), f.spec().train().model());
+    EXPECT_FALSE(f.spec().train().config_json().empty());
+    EXPECT_TRUE(s.spec().train().config_json().empty());
+    EXPECT_EQ(s.artifacts_size(), 0);
+  }
+}
+
 TEST_F(JobStoreTest, CancelQueuedNowRunningByFlag) {
   auto store = open();
   auto queued = store->submit("a", train_spec(), 3);
