@@ -29,7 +29,6 @@ usage: check_k8s.py [--build DIR]
 """
 from __future__ import annotations
 
-import copy
 import os
 import re
 import shutil
@@ -133,7 +132,6 @@ def check(k8s_dir: Path, problems: dl.Problems, flags: dict[str, set[str]], run_
         else:
             namespaces.add(d["metadata"].get("namespace"))
     problems.check(len(namespaces) == 1 and None not in namespaces, f"the manifests use namespaces {namespaces}")
-    ns = next(iter(namespaces)) if namespaces else None
     for kind in REQUIRED_KINDS:
         problems.check(kind in by_kind, f"no {kind}")
     if not REQUIRED_KINDS <= set(by_kind):
@@ -372,16 +370,9 @@ def main() -> int:
     build = dl.build_dir(sys.argv[1:])
     problems = dl.Problems("check_k8s")
     b = dl.binaries(build)
-    for name in ("rig-server", "rig-worker"):
-        if not os.access(b[name], os.X_OK):
-            problems.fail(f"{b[name]} not built (--build DIR)")
-    if problems.items:
+    if dl.missing_binaries(b, ("rig-server", "rig-worker"), problems):
         return problems.report()
-    flags = {
-        "rig-server": dl.help_flags([str(b["rig-server"]), "--help"]),
-        "rig-worker": dl.help_flags([str(b["rig-worker"]), "--help"]),
-        "mpirun": dl.mpirun_flags(),
-    }
+    flags = dl.server_worker_mpirun_flags(b)
     check(K8S_DIR, problems, flags)
     self_test(problems, flags)
     return problems.report()

@@ -123,10 +123,7 @@ def main() -> int:
     keep = "--keep" in argv
     problems = dl.Problems("check_live_metrics")
     b = dl.binaries(build)
-    for name in ("rigctl", "rig-server", "rig-worker"):
-        if not os.access(b[name], os.X_OK):
-            problems.fail(f"{b[name]} not built (--build DIR)")
-    if problems.items:
+    if dl.missing_binaries(b, ("rigctl", "rig-server", "rig-worker"), problems):
         return problems.report()
     dashboard = Path(dl.option_value(argv, "--dashboard") or DASHBOARD)
     queries = dl.dashboard_queries(json.loads(dashboard.read_text()))
@@ -238,20 +235,7 @@ def main() -> int:
                     os.killpg(serve.pid, signal.SIGKILL)
                     serve.wait(timeout=30)
             problems.check(serve.returncode in (0, 128 + signal.SIGTERM), f"rigctl serve exited {serve.returncode}")
-            deadline = time.monotonic() + 20
-            left = leftovers(pids, serve.pid, tmp)
-            while left and time.monotonic() < deadline:
-                time.sleep(0.5)
-                left = leftovers(pids, serve.pid, tmp)
-            if left:
-                problems.fail("processes left running after the teardown:\n  " + "\n  ".join(left))
-                for line in left:  # ours: end them by pid
-                    try:
-                        os.kill(int(line.split()[0]), signal.SIGKILL)
-                    except (ProcessLookupError, PermissionError, ValueError):
-                        pass
-            else:
-                print("check_live_metrics: teardown: ps shows no process of the run")
+            dl.reap(lambda: leftovers(pids, serve.pid, tmp), problems, "check_live_metrics")
         if problems.items:
             serve_err.seek(0)
             tail = serve_err.read()[-3000:]

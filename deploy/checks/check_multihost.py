@@ -78,9 +78,7 @@ def main() -> int:
     keep = "--keep" in argv
     problems = dl.Problems("check_multihost")
     b = dl.binaries(build)
-    for name in ("rigctl", "rig-server", "rig-worker"):
-        if not os.access(b[name], os.X_OK):
-            problems.fail(f"{b[name]} not built (--build DIR)")
+    dl.missing_binaries(b, ("rigctl", "rig-server", "rig-worker"), problems)
     if shutil.which("mpirun") is None:
         problems.fail("mpirun not found (openmpi-bin)")
     if problems.items:
@@ -142,20 +140,7 @@ def main() -> int:
     finally:
         stop(server, 60)
         stop(pool, 60)
-        deadline = time.monotonic() + 20
-        left = leftovers(tmp)
-        while left and time.monotonic() < deadline:
-            time.sleep(0.5)
-            left = leftovers(tmp)
-        if left:
-            problems.fail("processes left running after the teardown:\n  " + "\n  ".join(left))
-            for line in left:
-                try:
-                    os.kill(int(line.split()[0]), signal.SIGKILL)
-                except (ProcessLookupError, PermissionError, ValueError):
-                    pass
-        else:
-            print("check_multihost: teardown: ps shows no process of the run")
+        dl.reap(lambda: leftovers(tmp), problems, "check_multihost")
         if problems.items:
             for f, what in ((server_err, "rig-server"), (pool_err, "pool")):
                 f.seek(0)

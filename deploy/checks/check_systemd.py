@@ -258,16 +258,9 @@ def main() -> int:
         problems.fail("systemd-analyze not found (Debian: systemd)")
         return problems.report()
     b = dl.binaries(build)
-    for name in ("rig-server", "rig-worker"):
-        if not os.access(b[name], os.X_OK):
-            problems.fail(f"{b[name]} not built (--build DIR)")
-    if problems.items:
+    if dl.missing_binaries(b, ("rig-server", "rig-worker"), problems):
         return problems.report()
-    flags = {
-        "rig-server": dl.help_flags([str(b["rig-server"]), "--help"]),
-        "rig-worker": dl.help_flags([str(b["rig-worker"]), "--help"]),
-        "mpirun": dl.mpirun_flags(),
-    }
+    flags = dl.server_worker_mpirun_flags(b)
     for k, v in flags.items():
         problems.check(len(v) > 3, f"{k} --help gave no flags")
     check_units(SYSTEMD_DIR, build, problems, flags)

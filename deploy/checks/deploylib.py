@@ -61,12 +61,48 @@ def build_dir(argv: list[str]) -> Path:
 def binaries(build: Path) -> dict[str, Path]:
     return {
         "rig-server": build / "server" / "rig-server",
-        # built under server/ or, since the sandbox library, sandbox/
-        "rig-import": next((p for p in (build / "sandbox" / "rig-import", build / "server" / "rig-import") if p.exists()),
-                           build / "sandbox" / "rig-import"),
+        "rig-import": build / "sandbox" / "rig-import",
         "rig-worker": build / "worker" / "rig-worker",
         "rigctl": build / "client" / "rigctl",
     }
+
+
+def missing_binaries(b: dict[str, Path], names: tuple[str, ...], problems: "Problems") -> bool:
+    """Records each of `names` that is not an executable of the build; True if any is missing."""
+    missing = [n for n in names if not os.access(b[n], os.X_OK)]
+    for n in missing:
+        problems.fail(f"{b[n]} not built (--build DIR)")
+    return bool(missing)
+
+
+def server_worker_mpirun_flags(b: dict[str, Path]) -> dict[str, set[str]]:
+    """The flags rig-server, rig-worker and mpirun take, from their --help."""
+    return {
+        "rig-server": help_flags([str(b["rig-server"]), "--help"]),
+        "rig-worker": help_flags([str(b["rig-worker"]), "--help"]),
+        "mpirun": mpirun_flags(),
+    }
+
+
+def reap(leftovers, problems: "Problems", who: str, seconds: float = 20) -> None:
+    """Waits up to `seconds` for `leftovers()` (lines of ps, pid first) to be empty; records and
+    SIGKILLs what is still running then."""
+    import signal
+    import time
+    deadline = time.monotonic() + seconds
+    left = leftovers()
+    while left and time.monotonic() < deadline:
+        time.sleep(0.5)
+        left = leftovers()
+    if not left:
+        print(f"{who}: teardown: ps shows no process of the run")
+        return
+    problems.fail("processes left running after the teardown:\n  " + "\n  ".join(left))
+    for line in left:
+        try:
+            os.kill(int(line.split()[0]), signal.SIGKILL)
+        except (ProcessLookupError, PermissionError, ValueError):
+            pass
 
 
 _FLAG = re.compile(r"(?<![\w-])(--?[A-Za-z][A-Za-z0-9-]*)")
