@@ -256,16 +256,10 @@ def self_test(problems: dl.Problems) -> None:
         if text == original:
             problems.fail(f"self-test '{label}': the mutation did not apply (update the self-test)")
             continue
-        d = Path(tempfile.mkdtemp(prefix="autorig-containerfile-"))
-        try:
+        with dl.scratch_copy(None, "autorig-containerfile-") as d:
             p = d / "Containerfile"
             p.write_text(text)
-            got = dl.Problems("self-test")
-            check_file(p, None, got)
-            problems.check(any(expect in item for item in got.items),
-                           f"self-test '{label}': not rejected (problems: {got.items})")
-        finally:
-            shutil.rmtree(d, ignore_errors=True)
+            dl.expect_rejected(problems, label, expect, lambda got: check_file(p, None, got))
     problems.note(f"self-test: {len(cases)} faulty Containerfiles rejected")
 
 

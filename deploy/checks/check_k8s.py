@@ -328,7 +328,6 @@ def _containers(d: dict):
 
 
 def self_test(problems: dl.Problems, flags: dict[str, set[str]]) -> None:
-    import tempfile
 
     def edit(fname, fn):
         def apply(d: Path):
@@ -353,16 +352,9 @@ def self_test(problems: dl.Problems, flags: dict[str, set[str]]) -> None:
         ("MPIJob apiVersion", edit("rig-worker-mpijob.yaml", lambda docs: job(docs).update(apiVersion="kubeflow.org/v1")), "apiVersion"),
     ]
     for label, apply, expect in cases:
-        d = Path(tempfile.mkdtemp(prefix="autorig-k8s-"))
-        try:
-            for f in K8S_DIR.iterdir():
-                shutil.copy2(f, d / f.name)
+        with dl.scratch_copy(K8S_DIR, "autorig-k8s-") as d:
             apply(d)
-            got = dl.Problems("self-test")
-            check(d, got, flags, run_kubectl=False)
-            problems.check(any(expect in item for item in got.items), f"self-test '{label}': not rejected ({got.items})")
-        finally:
-            shutil.rmtree(d, ignore_errors=True)
+            dl.expect_rejected(problems, label, expect, lambda got: check(d, got, flags, run_kubectl=False))
     problems.note(f"self-test: {len(cases)} faulty copies rejected")
 
 

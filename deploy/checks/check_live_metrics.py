@@ -27,7 +27,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -236,16 +235,7 @@ def main() -> int:
                     serve.wait(timeout=30)
             problems.check(serve.returncode in (0, 128 + signal.SIGTERM), f"rigctl serve exited {serve.returncode}")
             dl.reap(lambda: leftovers(pids, serve.pid, tmp), problems, "check_live_metrics")
-        if problems.items:
-            serve_err.seek(0)
-            tail = serve_err.read()[-3000:]
-            if tail:
-                print("--- rigctl serve stderr (tail) ---\n" + tail, file=sys.stderr)
-        serve_err.close()
-        if keep:
-            print(f"check_live_metrics: kept {tmp}")
-        else:
-            shutil.rmtree(tmp, ignore_errors=True)
+        dl.end_run(problems, "check_live_metrics", tmp, keep, [(serve_err, "rigctl serve stderr")])
     return problems.report()
 
 

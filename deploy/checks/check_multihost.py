@@ -141,18 +141,7 @@ def main() -> int:
         stop(server, 60)
         stop(pool, 60)
         dl.reap(lambda: leftovers(tmp), problems, "check_multihost")
-        if problems.items:
-            for f, what in ((server_err, "rig-server"), (pool_err, "pool")):
-                f.seek(0)
-                tail = f.read()[-2000:]
-                if tail:
-                    print(f"--- {what} output (tail) ---\n{tail}", file=sys.stderr)
-        server_err.close()
-        pool_err.close()
-        if keep:
-            print(f"check_multihost: kept {tmp}")
-        else:
-            shutil.rmtree(tmp, ignore_errors=True)
+        dl.end_run(problems, "check_multihost", tmp, keep, [(server_err, "rig-server output"), (pool_err, "pool output")])
     return problems.report()
 
 

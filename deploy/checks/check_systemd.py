@@ -237,17 +237,10 @@ def self_test(build: Path, flags: dict[str, set[str]], problems: dl.Problems) ->
         ("data dir not writable", mutate("rig-server.service", "ReadWritePaths=/var/lib/autorig", "ReadWritePaths=/var/lib/other"), "ReadWritePaths"),
     ]
     for label, apply, expect in cases:
-        d = Path(tempfile.mkdtemp(prefix="autorig-systemd-selftest-"))
-        try:
-            for f in SYSTEMD_DIR.iterdir():
-                shutil.copy2(f, d / f.name)
+        with dl.scratch_copy(SYSTEMD_DIR, "autorig-systemd-selftest-") as d:
             apply(d)
-            p = dl.Problems("self-test")
-            check_units(d, build, p, flags, run_security=False)
-            caught = any(expect in item for item in p.items)
-            problems.check(caught, f"self-test '{label}': the check did not fail as expected (problems: {p.items})")
-        finally:
-            shutil.rmtree(d, ignore_errors=True)
+            dl.expect_rejected(problems, label, expect,
+                               lambda got: check_units(d, build, got, flags, run_security=False))
     problems.note(f"self-test: {len(cases)} faulty copies rejected")
 
 

@@ -7,11 +7,16 @@
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shlex
+import shutil
+import signal
 import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
@@ -87,8 +92,6 @@ def server_worker_mpirun_flags(b: dict[str, Path]) -> dict[str, set[str]]:
 def reap(leftovers, problems: "Problems", who: str, seconds: float = 20) -> None:
     """Waits up to `seconds` for `leftovers()` (lines of ps, pid first) to be empty; records and
     SIGKILLs what is still running then."""
-    import signal
-    import time
     deadline = time.monotonic() + seconds
     left = leftovers()
     while left and time.monotonic() < deadline:
@@ -292,3 +295,38 @@ def family_of(name: str, types: dict[str, str]) -> tuple[str, str | None]:
 
 def shell_words(text: str) -> list[str]:
     return shlex.split(text, comments=False, posix=True)
+
+
+@contextlib.contextmanager
+def scratch_copy(src: Path | None, prefix: str):
+    """A temporary directory holding a copy of `src`'s files (empty without), removed after."""
+    d = Path(tempfile.mkdtemp(prefix=prefix))
+    try:
+        if src is not None:
+            for f in src.iterdir():
+                shutil.copy2(f, d / f.name)
+        yield d
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def expect_rejected(problems: "Problems", label: str, expect: str, run_check) -> None:
+    """A self-test case: `run_check(got)` on a faulty copy must record a problem naming `expect`."""
+    got = Problems("self-test")
+    run_check(got)
+    problems.check(any(expect in item for item in got.items), f"self-test '{label}': not rejected (problems: {got.items})")
+
+
+def end_run(problems: "Problems", who: str, tmp: str, keep: bool, logs: list[tuple[object, str]]) -> None:
+    """After a live check: the logs' tails when it failed, the logs closed, `tmp` kept or removed."""
+    for f, what in logs:
+        if problems.items:
+            f.seek(0)
+            tail = f.read()[-3000:]
+            if tail:
+                print(f"--- {what} (tail) ---\n{tail}", file=sys.stderr)
+        f.close()
+    if keep:
+        print(f"{who}: kept {tmp}")
+    else:
+        shutil.rmtree(tmp, ignore_errors=True)
