@@ -18,20 +18,23 @@ bool EventHub::subscribe(const std::string& job_id, const std::string& peer, Job
   if (peer_it != per_peer_.end() && peer_it->second >= max_per_peer_) return false;
   auto job_it = subscribers_.find(job_id);
   if (job_it != subscribers_.end() && job_it->second.size() >= max_per_job_) return false;
-  if (subscribers_[job_id].insert(subscriber).second) {
+  if (subscribers_[job_id].emplace(subscriber, peer).second) {
     ++total_;
     ++per_peer_[peer];
   }
   return true;
 }
 
-void EventHub::unsubscribe(const std::string& job_id, const std::string& peer, JobSubscriber* subscriber) {
+void EventHub::unsubscribe(const std::string& job_id, JobSubscriber* subscriber) {
   std::lock_guard lock(mu_);
   auto it = subscribers_.find(job_id);
-  if (it == subscribers_.end() || it->second.erase(subscriber) == 0) return;
+  if (it == subscribers_.end()) return;
+  auto sub = it->second.find(subscriber);
+  if (sub == it->second.end()) return;
+  if (auto p = per_peer_.find(sub->second); p != per_peer_.end() && --p->second == 0) per_peer_.erase(p);
+  it->second.erase(sub);
   --total_;
   if (it->second.empty()) subscribers_.erase(it);
-  if (auto p = per_peer_.find(peer); p != per_peer_.end() && --p->second == 0) per_peer_.erase(p);
 }
 
 std::string peer_host(const std::string& peer) {
@@ -48,7 +51,7 @@ void EventHub::notify(const std::string& job_id) {
     std::lock_guard lock(mu_);
     auto it = subscribers_.find(job_id);
     if (it == subscribers_.end()) return;
-    for (JobSubscriber* s : it->second) {
+    for (const auto& [s, peer] : it->second) {
       s->ref();
       targets.push_back(s);
     }
@@ -63,8 +66,8 @@ void EventHub::shutdown() {
   std::vector<JobSubscriber*> targets;
   {
     std::lock_guard lock(mu_);
-    for (auto& [job, set] : subscribers_)
-      for (JobSubscriber* s : set) {
+    for (auto& [job, subs] : subscribers_)
+      for (const auto& [s, peer] : subs) {
         s->ref();
         targets.push_back(s);
       }

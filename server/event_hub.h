@@ -6,7 +6,6 @@
 #include <atomic>
 #include <map>
 #include <mutex>
-#include <set>
 #include <string>
 
 namespace autorig::server {
@@ -37,7 +36,7 @@ class EventHub {
   // False (and not subscribed) when the job, the peer or the hub has its maximum of
   // subscribers.  `peer`: who is asking (peer_host() of the call).
   bool subscribe(const std::string& job_id, const std::string& peer, JobSubscriber* subscriber);
-  void unsubscribe(const std::string& job_id, const std::string& peer, JobSubscriber* subscriber);
+  void unsubscribe(const std::string& job_id, JobSubscriber* subscriber);
   void notify(const std::string& job_id);
   // Tells every subscriber the server stops (streams end with UNAVAILABLE).
   void shutdown();
@@ -46,7 +45,8 @@ class EventHub {
  private:
   mutable std::mutex mu_;
   std::size_t max_per_job_, max_total_, max_per_peer_, total_ = 0;  // total_: the sets' sizes summed
-  std::map<std::string, std::set<JobSubscriber*>> subscribers_;
+  // Each job's subscribers, with the peer each subscribed as (what unsubscribe gives back).
+  std::map<std::string, std::map<JobSubscriber*, std::string>> subscribers_;
   std::map<std::string, std::size_t> per_peer_;  // peers with at least one subscriber
 };
 

@@ -121,7 +121,7 @@ void WatchJobReactor::OnDone() {
     timer = max_age_timer_;
   }
   ctx_.stream_timer.remove(timer);  // waits out a running expiry, which holds no reference
-  if (subscribed) ctx_.hub.unsubscribe(job_id_, peer_, this);
+  if (subscribed) ctx_.hub.unsubscribe(job_id_, this);
   spdlog::info("event=watch_ended job={} last_sequence={}", job_id_, last_sent_);
   unref();
 }

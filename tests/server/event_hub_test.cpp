@@ -31,10 +31,10 @@ TEST(EventHub, CapsSubscribersPerJobAndInAll) {
   EXPECT_EQ(hub.subscribers(), 3u);
   hub.notify("job-a");
   EXPECT_EQ(changes, 2) << "the refused one is not notified";
-  hub.unsubscribe("job-a", "p", subs[0]);
+  hub.unsubscribe("job-a", subs[0]);
   EXPECT_TRUE(hub.subscribe("job-c", "p", subs[3])) << "a slot freed";
   for (const char* job : {"job-a", "job-b", "job-c"})
-    for (Counting* s : subs) hub.unsubscribe(job, "p", s);
+    for (Counting* s : subs) hub.unsubscribe(job, s);
   EXPECT_EQ(hub.subscribers(), 0u);
   for (Counting* s : subs) s->unref();
 }
@@ -48,13 +48,12 @@ TEST(EventHub, CapsSubscribersPerPeer) {
   EXPECT_TRUE(hub.subscribe("job-b", "ipv4:10.0.0.5", subs[1]));
   EXPECT_FALSE(hub.subscribe("job-c", "ipv4:10.0.0.5", subs[2])) << "two a peer, whatever the jobs";
   EXPECT_TRUE(hub.subscribe("job-c", "ipv4:10.0.0.6", subs[2])) << "another peer has its own";
-  hub.unsubscribe("job-c", "ipv4:10.0.0.5", subs[3]);  // never subscribed: frees nothing
+  hub.unsubscribe("job-c", subs[3]);  // never subscribed: frees nothing
   EXPECT_FALSE(hub.subscribe("job-d", "ipv4:10.0.0.5", subs[3]));
-  hub.unsubscribe("job-a", "ipv4:10.0.0.5", subs[0]);
+  hub.unsubscribe("job-a", subs[0]);
   EXPECT_TRUE(hub.subscribe("job-d", "ipv4:10.0.0.5", subs[3])) << "a slot freed";
   for (const char* job : {"job-a", "job-b", "job-c", "job-d"})
-    for (const char* peer : {"ipv4:10.0.0.5", "ipv4:10.0.0.6"})
-      for (Counting* s : subs) hub.unsubscribe(job, peer, s);
+    for (Counting* s : subs) hub.unsubscribe(job, s);
   EXPECT_EQ(hub.subscribers(), 0u);
   for (Counting* s : subs) s->unref();
 }
